@@ -1,0 +1,1 @@
+"""Learned parts of safelang: detectors, text embedding, the neural value function."""

@@ -1,0 +1,192 @@
+"""Node-based Cartesian state grids, multilinear interpolation and signed-distance failure margins.
+
+Layout (the same as hj_reachability, so results compare node for node): along a non-periodic dimension the
+``n`` nodes are ``linspace(lo, hi, n)`` — both ends are nodes and ``spacing = (hi − lo)/(n − 1)``; along a
+periodic dimension the nodes are ``lo + k (hi − lo)/n`` for ``k = 0..n−1`` — ``hi`` is ``lo`` again and
+``spacing = (hi − lo)/n``. Arrays on the grid are indexed ``[ix, iy, iθ, ...]`` in state order.
+"""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+import torch
+from torch import Tensor
+
+
+class Grid:
+    """A uniform grid over the box ``[lo, hi]`` with ``shape`` nodes; ``periodic_dims`` wrap around.
+
+    Args:
+        lo, hi: domain bounds per dimension (metres / radians).
+        shape: number of nodes per dimension.
+        periodic_dims: dimensions that wrap (the unicycle's heading, by default dimension 2).
+        dtype, device: of :attr:`states` and of the tensors the grid makes.
+    """
+
+    def __init__(self, lo: Sequence[float], hi: Sequence[float], shape: Sequence[int],
+                 periodic_dims: Sequence[int] = (2,), dtype: torch.dtype = torch.float32,
+                 device: torch.device | str | None = None) -> None:
+        lo, hi, shape = [float(v) for v in lo], [float(v) for v in hi], [int(n) for n in shape]
+        if not (len(lo) == len(hi) == len(shape)):
+            raise ValueError(f"lo, hi and shape need one entry per dimension, got {len(lo)}, {len(hi)}, {len(shape)}")
+        periodic_dims = tuple(sorted(int(d) for d in periodic_dims if d < len(shape)))
+        for d, (l, h, n) in enumerate(zip(lo, hi, shape)):
+            if not h > l:
+                raise ValueError(f"dimension {d}: need hi > lo, got lo={l}, hi={h}")
+            if n < (1 if d in periodic_dims else 2):
+                raise ValueError(f"dimension {d}: need at least 2 nodes, got {n}")
+        self.lo, self.hi, self.shape = tuple(lo), tuple(hi), tuple(shape)
+        self.periodic_dims = periodic_dims
+        self.ndim = len(shape)
+        self.spacing = tuple((h - l) / (n if d in periodic_dims else n - 1)
+                             for d, (l, h, n) in enumerate(zip(lo, hi, shape)))
+        self.dtype, self.device = dtype, torch.device(device) if device is not None else torch.device("cpu")
+
+    def __repr__(self) -> str:
+        return f"Grid(lo={self.lo}, hi={self.hi}, shape={self.shape}, periodic_dims={self.periodic_dims})"
+
+    def to(self, device=None, dtype: torch.dtype | None = None) -> "Grid":
+        return Grid(self.lo, self.hi, self.shape, self.periodic_dims, dtype or self.dtype, device or self.device)
+
+    def is_periodic(self, dim: int) -> bool:
+        return dim in self.periodic_dims
+
+    def coordinates(self, dim: int) -> Tensor:
+        """Node coordinates along ``dim``, ``(shape[dim],)``."""
+        idx = torch.arange(self.shape[dim], dtype=torch.float64, device=self.device)
+        return (self.lo[dim] + idx * self.spacing[dim]).to(self.dtype)
+
+    @property
+    def states(self) -> Tensor:
+        """All node states, ``(*shape, ndim)``."""
+        axes = torch.meshgrid(*[self.coordinates(d) for d in range(self.ndim)], indexing="ij")
+        return torch.stack(axes, -1)
+
+    def _tensor(self, values: Sequence[float], like: Tensor) -> Tensor:
+        return torch.tensor(values, dtype=like.dtype, device=like.device)
+
+    def position(self, s: Tensor) -> Tensor:
+        """Fractional node index of states ``(..., ndim)`` (periodic dims wrapped into ``[0, n)``)."""
+        pos = (s - self._tensor(self.lo, s)) / self._tensor(self.spacing, s)
+        for d in self.periodic_dims:
+            pos[..., d] = torch.remainder(pos[..., d], self.shape[d])
+        return pos
+
+    def contains(self, s: Tensor) -> Tensor:
+        """``(...)`` bool: finite and inside ``[lo, hi]`` in every non-periodic dimension."""
+        ok = torch.isfinite(s).all(-1)
+        for d in range(self.ndim):
+            if d not in self.periodic_dims:
+                ok &= (s[..., d] >= self.lo[d]) & (s[..., d] <= self.hi[d])
+        return ok
+
+    def nearest_index(self, s: Tensor) -> Tensor:
+        """Index of the nearest node ``(..., ndim)`` long, clamped into the grid."""
+        pos = torch.round(self.position(torch.nan_to_num(s)))
+        out = []
+        for d in range(self.ndim):
+            p = pos[..., d].long()
+            out.append(torch.remainder(p, self.shape[d]) if d in self.periodic_dims else p.clamp(0, self.shape[d] - 1))
+        return torch.stack(out, -1)
+
+    def snap(self, s: Tensor) -> Tensor:
+        """States ``(..., ndim)`` clamped into the domain (periodic dims wrapped) — for best-effort queries."""
+        out = s.clone()
+        for d in range(self.ndim):
+            if d in self.periodic_dims:
+                period = self.hi[d] - self.lo[d]
+                out[..., d] = self.lo[d] + torch.remainder(s[..., d] - self.lo[d], period)
+            else:
+                out[..., d] = s[..., d].clamp(self.lo[d], self.hi[d])
+        return out
+
+    def interpolate(self, values: Tensor, s: Tensor, outside: float = float("nan")) -> Tensor:
+        """Multilinear interpolation of grid ``values`` ``(*shape, *extra)`` at states ``(..., ndim)``.
+
+        Returns ``(..., *extra)``. Periodic dimensions wrap; states outside ``[lo, hi]`` in a non-periodic
+        dimension, or with a NaN component, get ``outside``.
+        """
+        if tuple(values.shape[:self.ndim]) != self.shape:
+            raise ValueError(f"values of shape {tuple(values.shape)} do not start with the grid shape {self.shape}")
+        s = s.to(values.dtype)
+        batch, extra = s.shape[:-1], values.shape[self.ndim:]
+        flat_s = s.reshape(-1, self.ndim)
+        inside = self.contains(flat_s)
+        pos = self.position(torch.nan_to_num(flat_s))
+        lower, frac = [], []
+        for d in range(self.ndim):
+            n = self.shape[d]
+            p = pos[:, d]
+            i0 = torch.floor(p)
+            if d not in self.periodic_dims:
+                i0 = i0.clamp(0, n - 2)
+            lower.append(i0.long())
+            frac.append((p - i0).clamp(0.0, 1.0))
+        table = values.reshape(-1, *extra)
+        strides = [math.prod(self.shape[d + 1:]) for d in range(self.ndim)]
+        out = torch.zeros((flat_s.shape[0], *extra), dtype=values.dtype, device=values.device)
+        for corner in range(2 ** self.ndim):
+            flat_index = torch.zeros_like(lower[0])
+            weight = torch.ones_like(frac[0])
+            for d in range(self.ndim):
+                bit = (corner >> d) & 1
+                idx = lower[d] + bit
+                if d in self.periodic_dims:
+                    idx = torch.remainder(idx, self.shape[d])
+                flat_index = flat_index + idx * strides[d]
+                weight = weight * (frac[d] if bit else 1.0 - frac[d])
+            out = out + weight.reshape(-1, *([1] * len(extra))) * table[flat_index]
+        out = torch.where(inside.reshape(-1, *([1] * len(extra))), out, torch.full_like(out, outside))
+        return out.reshape(*batch, *extra)
+
+
+def signed_distance(occupied: np.ndarray | Tensor, grid: Grid, robot_radius: float = 0.0,
+                    outside_is_failure: bool = True) -> Tensor:
+    """Failure margin ``g`` [m] on the grid's first two dimensions from a boolean occupancy grid.
+
+    ``occupied`` is ``(nx, ny)`` in state order (``[ix, iy]``), one value per grid node. The margin is the
+    exact Euclidean signed distance to the boundary of the occupied set — which lies half a cell from an
+    occupied node towards its free neighbour — positive outside, negative inside, minus ``robot_radius``
+    (so ``g ≤ 0`` where the robot's disc would touch an obstacle). With ``outside_is_failure`` the region
+    beyond the grid's ``[lo, hi]`` box counts as occupied too. Returns ``(nx, ny)`` in the grid's dtype.
+    """
+    import cv2  # imported here: only margins need it
+
+    occ = occupied.detach().cpu().numpy() if isinstance(occupied, Tensor) else np.asarray(occupied)
+    occ = occ.astype(bool)
+    if occ.shape != grid.shape[:2]:
+        raise ValueError(f"occupancy of shape {occ.shape} does not match the grid's {grid.shape[:2]}")
+    hx, hy = grid.spacing[:2]
+    if not math.isclose(hx, hy, rel_tol=1e-6):
+        raise ValueError(f"signed_distance needs square cells, got spacing {hx} x {hy}")
+    free = (~occ).astype(np.uint8)
+    big = float(np.hypot(*occ.shape)) * hx
+    if occ.any():
+        dist_to_occ = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE).astype(np.float64) * hx
+    else:
+        dist_to_occ = np.full(occ.shape, big)
+    if (~occ).any():
+        dist_to_free = cv2.distanceTransform(occ.astype(np.uint8), cv2.DIST_L2,
+                                             cv2.DIST_MASK_PRECISE).astype(np.float64) * hx
+    else:
+        dist_to_free = np.full(occ.shape, big)
+    sd = np.where(occ, -(dist_to_free - 0.5 * hx), dist_to_occ - 0.5 * hx)
+    if outside_is_failure:
+        x = np.linspace(grid.lo[0], grid.hi[0], grid.shape[0])[:, None]
+        y = np.linspace(grid.lo[1], grid.hi[1], grid.shape[1])[None, :]
+        to_edge = np.minimum(np.minimum(x - grid.lo[0], grid.hi[0] - x), np.minimum(y - grid.lo[1], grid.hi[1] - y))
+        sd = np.minimum(sd, to_edge)
+    return torch.as_tensor(sd - robot_radius, dtype=grid.dtype, device=grid.device)
+
+
+def broadcast_margin(margin: Tensor, grid: Grid) -> Tensor:
+    """A margin given on the first ``k`` grid dimensions, ``(n_0, .., n_{k-1})``, repeated over the rest."""
+    if tuple(margin.shape) == grid.shape:
+        return margin
+    k = margin.ndim
+    if tuple(margin.shape) != grid.shape[:k]:
+        raise ValueError(f"margin of shape {tuple(margin.shape)} fits neither the grid {grid.shape} nor its "
+                         f"leading dimensions")
+    return margin.reshape(*margin.shape, *([1] * (grid.ndim - k))).expand(grid.shape)

@@ -1,0 +1,1 @@
+"""Training loops: DeepReach-style value-function training and online fine-tuning."""
