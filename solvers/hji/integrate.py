@@ -44,15 +44,20 @@ class Window:
         return all(a == 0 and b == n for (a, b), n in zip(self.bounds, grid.shape))
 
 
-def make_window(grid: Grid, bounds: Sequence[tuple[int, int]], ghost: int) -> Window:
-    """Clip ``bounds`` to the grid, make periodic dimensions whole, and snap any face closer than ``ghost``
-    cells to the grid boundary onto it (so every interior face has ``ghost`` real neighbour cells)."""
+def make_window(grid: Grid, bounds: Sequence[tuple[int, int]], ghost: int, bucket: int = 1) -> Window:
+    """Clip ``bounds`` to the grid, make periodic dimensions whole, snap any face closer than ``ghost``
+    cells to the grid boundary onto it (so every interior face has ``ghost`` real neighbour cells), and
+    widen each extent to a multiple of ``bucket`` cells where the grid has room (fewer distinct shapes for
+    a compiled step)."""
     out = []
     for d, ((a, b), n) in enumerate(zip(bounds, grid.shape)):
         if grid.is_periodic(d):
             out.append((0, n))
             continue
         a, b = max(0, int(a)), min(n, int(b))
+        extra = -(b - a) % bucket
+        grow_hi = min(extra - extra // 2, n - b)
+        a, b = max(0, a - (extra - grow_hi)), min(n, b + grow_hi)
         if a < ghost:
             a = 0
         if b > n - ghost:
@@ -69,7 +74,7 @@ class WindowIntegrator:
     """
 
     def __init__(self, dynamics: ControlAffineDynamics, grid: Grid, window: Window, scheme: str,
-                 time_order: int) -> None:
+                 time_order: int, compile: bool = False) -> None:
         if time_order not in (1, 2, 3):
             raise ValueError(f"time_order must be 1, 2 or 3, got {time_order}")
         self.grid, self.window, self.time_order = grid, window, time_order
@@ -86,6 +91,9 @@ class WindowIntegrator:
         states = grid.states[window.slices()]
         self.hamiltonian = dynamics.hamiltonian_on(states)
         self.alpha = dynamics.dissipation_bound(states).unbind(-1)
+        # A compiled step fuses the stencil arithmetic into a few loops (≈4× on CPU); it specialises on the
+        # window's shape and on dt, so the solver buckets window shapes and calls it with one fixed dt.
+        self.fused_step = torch.compile(self.step, dynamic=False) if compile else self.step
 
     def rate(self, work: Tensor) -> Tensor:
         """``dV/dτ`` on the window ``(*window_shape)`` from the working tensor (window + ghost cells)."""

@@ -77,6 +77,8 @@ class SolverSettings:
     local: bool = True
     local_halo: float = 0.2
     edge_tol: float | None = None
+    grow_fraction: float = 0.25
+    compile: bool = False
     change_tol: float = 1e-6
 
     def __post_init__(self) -> None:
@@ -104,9 +106,13 @@ class HJISolver:
         margin_cap: solve with ``min(g, margin_cap)`` (exact for all levels below the cap; module docstring).
         local: let warm starts after a growing failure set recompute only a window around the change.
         local_halo: initial window margin around the changed cells [m].
-        edge_tol: a window face moves outward while values within a stencil width of it changed by more than
-            this (default ``10 * tol``).
+        edge_tol: a window face moves outward while values within a stencil width of it (on the band, with
+            ``convergence='band'``) changed by more than
+            this (default ``10 * tol``), by ``grow_fraction`` of the window's size (at least two rims).
         change_tol: margin differences below this [m] count as no change.
+        compile: fuse the RK step with ``torch.compile`` (static shapes; local windows are bucketed to
+            multiples of 8 cells). Each new shape compiles once per process (seconds; cached on disk by
+            inductor); worth it for repeated solves on one grid, not for a single small one.
 
     The boundary of the non-periodic dimensions uses ghost cells extrapolated away from zero (hj_reachability's
     default); whether the region outside the grid is failure is decided by the margin
@@ -160,12 +166,9 @@ class HJISolver:
         reference = values.clone() if strategy == "local" else None
         iterations, tau, converged = 0, 0.0, False
         while True:
-            values, its, t, converged = self._integrate(values, g, window, horizon)
+            values, its, t, converged, grown = self._integrate(values, g, window, horizon, reference)
             iterations, tau = iterations + its, tau + t
-            if reference is None or window.is_full(self.grid):
-                break
-            grown = self._grow(window, values, reference)
-            if grown == window:
+            if grown is None:
                 break
             window = grown
         if values.is_cuda:
@@ -202,7 +205,11 @@ class HJISolver:
             hit = mask.any(dim=other) if other else mask
             idx = torch.nonzero(hit).flatten()
             bounds.append((int(idx.min()) - halo[d], int(idx.max()) + 1 + halo[d]))
-        return make_window(self.grid, bounds, self._ghost)
+        return make_window(self.grid, bounds, self._ghost, self._bucket)
+
+    @property
+    def _bucket(self) -> int:
+        return 8 if self.settings.compile else 1
 
     @property
     def _ghost(self) -> int:
@@ -213,24 +220,31 @@ class HJISolver:
         if integ is None:
             if len(self._integrators) > 32:
                 self._integrators.clear()
-            integ = WindowIntegrator(self.dynamics, self.grid, window, self.settings.scheme, self.settings.time_order)
+            integ = WindowIntegrator(self.dynamics, self.grid, window, self.settings.scheme, self.settings.time_order,
+                                     compile=self.settings.compile)
             self._integrators[window] = integ
         return integ
 
-    def _integrate(self, values: Tensor, g: Tensor, window: Window, horizon: float | None):
-        """Advance ``values`` on ``window`` to convergence (or ``horizon``); returns (values, its, τ, converged)."""
+    def _integrate(self, values: Tensor, g: Tensor, window: Window, horizon: float | None,
+                   reference: Tensor | None):
+        """Advance ``values`` on ``window`` to convergence (or ``horizon``).
+
+        With a ``reference`` (a local update), every convergence check also looks at the window's faces:
+        if values near a face moved away from the reference, integration stops early and the grown window
+        is returned so the caller continues on it. Returns (values, iterations, τ, converged, grown | None).
+        """
         s = self.settings
         integ = self._integrator(window)
         full = window.is_full(self.grid)
         work = values if full else values[integ.extended].clone()
         g_window = g if full else g[window.slices()]
         limit = horizon if horizon is not None else s.max_tau
-        tau, its, converged = 0.0, 0, False
+        tau, its, converged, grown = 0.0, 0, False, None
         snapshot = work if full else work[integ.inner].clone()
         next_check = s.check_every
         while tau < limit - 1e-9:
             h = min(self.dt, limit - tau)
-            new = integ.step(work, g_window, h)
+            new = integ.fused_step(work, g_window, self.dt) if h == self.dt else integ.step(work, g_window, h)
             if full:
                 work = new
             else:
@@ -238,34 +252,42 @@ class HJISolver:
             tau, its = tau + h, its + 1
             if tau >= next_check - 1e-9 or tau >= limit - 1e-9:
                 next_check += s.check_every
+                if reference is not None and not full:
+                    candidate = self._grow(window, new, reference[window.slices()])
+                    if candidate != window:
+                        grown = candidate
+                        break
                 converged = self._converged(snapshot, new)
                 snapshot = new
                 if converged and horizon is None:
                     break
         if full:
-            return work, its, tau, converged
+            return work, its, tau, converged, None
         out = values.clone()
         out[window.slices()] = work[integ.inner]
-        return out, its, tau, converged
+        return out, its, tau, converged, grown
 
-    def _grow(self, window: Window, values: Tensor, reference: Tensor) -> Window:
-        """Move outward every window face whose nearby values still changed (by more than ``edge_tol``)."""
+    def _grow(self, window: Window, inner_values: Tensor, inner_reference: Tensor) -> Window:
+        """``window`` with every face moved outward whose nearby values changed by more than ``edge_tol``
+        from the reference (values of the window's cells, ``window`` shaped)."""
         s = self.settings
         edge_tol = s.edge_tol if s.edge_tol is not None else 10 * s.tol
         rim = self._ghost + 1
-        changed = (values - reference).abs() > edge_tol
+        changed = (inner_values - inner_reference).abs() > edge_tol
+        if s.convergence == "band":     # the same cells the convergence test watches
+            changed &= torch.minimum(inner_values.abs(), inner_reference.abs()) < s.band
         bounds = [list(b) for b in window.bounds]
         for d, (a, b) in enumerate(window.bounds):
             if self.grid.is_periodic(d):
                 continue
-            step = max(2 * rim, (b - a) // 2)
-            index = list(window.slices())
+            step = max(2 * rim, math.ceil(s.grow_fraction * (b - a)))
+            index = [slice(None)] * self.grid.ndim
             if a > 0:
-                index[d] = slice(a, min(b, a + rim))
+                index[d] = slice(0, rim)
                 if changed[tuple(index)].any():
                     bounds[d][0] = a - step
             if b < self.grid.shape[d]:
-                index[d] = slice(max(a, b - rim), b)
+                index[d] = slice(b - a - rim, b - a)
                 if changed[tuple(index)].any():
                     bounds[d][1] = b + step
-        return make_window(self.grid, bounds, self._ghost)
+        return make_window(self.grid, bounds, self._ghost, self._bucket)
