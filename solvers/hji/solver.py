@@ -17,6 +17,8 @@ Margin capping (``margin_cap=c``): the avoid value is ``V = max_a min_d min_t g(
 commutes with all three, so solving with ``min(g, c)`` gives exactly ``min(V, c)``: the tube and every level
 set below ``c`` (where the safety filter works) are unchanged, but the far interior is flat, stops eroding
 under dissipation, and a new obstacle changes the margin only within ``c`` of it. ``None`` disables it.
+Numerically the kink at ``c`` is smeared over a stencil, so keep ``c`` several cells above the levels you
+use (differences on the band ``|V| < 0.2`` were ≤ 0.13 Δx with ``c = 2.5 Δx``).
 """
 from __future__ import annotations
 
@@ -29,6 +31,7 @@ from torch import Tensor
 
 from solvers.dynamics import ControlAffineDynamics
 from solvers.grid import Grid, broadcast_margin
+from solvers.hji.derivatives import scheme
 from solvers.hji.integrate import (Bounds, Window, WindowIntegrator, convergence_test, make_window,
                                    stable_time_step)
 
@@ -87,6 +90,9 @@ class SolverSettings:
         for name in ("tol", "band", "check_every", "max_tau"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        scheme(self.scheme)                      # raises on an unknown name
+        if self.time_order not in (1, 2, 3):
+            raise ValueError(f"time_order must be 1, 2 or 3, got {self.time_order}")
         if self.margin_cap is not None and not self.margin_cap > 0:
             raise ValueError(f"margin_cap must be positive or None, got {self.margin_cap}")
 
@@ -156,7 +162,7 @@ class HJISolver:
         if init is None:
             values = g.clone()
         elif isinstance(init, SolveResult):
-            values, window, strategy, note = self._plan_update(init, g)
+            values, g, window, strategy, note = self._plan_update(init, g)
             if strategy == "unchanged":
                 return replace(init, iterations=0, tau=0.0, converged=True, seconds=time.perf_counter() - start,
                                strategy="unchanged", window=None, note=note)
@@ -186,15 +192,16 @@ class HJISolver:
         tol = self.settings.change_tol
         full = Window.full(self.grid)
         if (diff > tol).any():
-            return g.clone(), full, "cold", "the failure set shrank, so a warm start would be over-conservative: cold re-solve"
+            return g.clone(), g, full, "cold", "the failure set shrank, so a warm start could be over-conservative: cold re-solve"
         grew = diff < -tol
         if not grew.any():
-            return init.values, full, "unchanged", "the margin did not change"
+            return init.values, old, full, "unchanged", "the margin did not change"
+        g = torch.where(grew, g, old)      # sub-tolerance differences (distance-transform rounding) are no change
         values = torch.minimum(init.values.to(g), g)
         if not self.settings.local:
-            return values, full, "warm", "the failure set grew: warm start from min(V_old, g_new)"
+            return values, g, full, "warm", "the failure set grew: warm start from min(V_old, g_new)"
         window = self._bounding_window(grew)
-        return values, window, "local", "the failure set grew: local update around the changed cells"
+        return values, g, window, "local", "the failure set grew: local update around the changed cells"
 
     def _bounding_window(self, mask: Tensor) -> Window:
         halo = [0 if self.grid.is_periodic(d) else math.ceil(self.settings.local_halo / self.grid.spacing[d])

@@ -1,0 +1,107 @@
+"""Grid layout, interpolation, and signed-distance margins against analytic shapes."""
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from solvers.grid import Grid, broadcast_margin, signed_distance
+from solvers.hji import ValueGrid
+
+
+def test_node_layout_matches_documentation():
+    g = Grid([-1, 0, -math.pi], [1, 2, math.pi], (5, 3, 4))
+    torch.testing.assert_close(g.coordinates(0), torch.tensor([-1.0, -0.5, 0.0, 0.5, 1.0]))
+    torch.testing.assert_close(g.coordinates(2), torch.tensor([-math.pi, -math.pi / 2, 0.0, math.pi / 2]))
+    assert g.spacing == pytest.approx((0.5, 1.0, math.pi / 2))
+    assert g.states.shape == (5, 3, 4, 3)
+    idx = g.nearest_index(g.states)
+    expected = torch.stack(torch.meshgrid(*[torch.arange(n) for n in g.shape], indexing="ij"), -1)
+    assert torch.equal(idx, expected)
+
+
+def test_interpolation_is_exact_on_multilinear_functions():
+    g = Grid([-2, -1, -math.pi], [2, 3, math.pi], (9, 7, 12), dtype=torch.float64)
+    gen = torch.Generator().manual_seed(0)
+    c = torch.randn(8, generator=gen, dtype=torch.float64)
+
+    def f(s):
+        x, y, t = s.unbind(-1)
+        return c[0] + c[1] * x + c[2] * y + c[3] * t + c[4] * x * y + c[5] * x * t + c[6] * y * t + c[7] * x * y * t
+
+    values = f(g.states)
+    lo = torch.tensor([-2, -1, -math.pi], dtype=torch.float64)
+    hi = torch.tensor([2, 3, math.pi - g.spacing[2]], dtype=torch.float64)   # θ inside the non-wrapping cells
+    s = lo + (hi - lo) * torch.rand(500, 3, generator=gen, dtype=torch.float64)
+    torch.testing.assert_close(g.interpolate(values, s), f(s), atol=1e-10, rtol=0)
+    # trailing channels are interpolated independently
+    stacked = torch.stack([values, 2 * values], -1)
+    torch.testing.assert_close(g.interpolate(stacked, s), torch.stack([f(s), 2 * f(s)], -1), atol=1e-10, rtol=0)
+
+
+def test_interpolation_wraps_the_periodic_dimension():
+    g = Grid([0, 0, -math.pi], [1, 1, math.pi], (2, 2, 8), dtype=torch.float64)
+    values = torch.randn(g.shape, dtype=torch.float64)
+    s = torch.tensor([[0.3, 0.6, 0.4]], dtype=torch.float64)
+    for k in (-2, -1, 1, 3):
+        shifted = s.clone()
+        shifted[0, 2] += 2 * math.pi * k
+        torch.testing.assert_close(g.interpolate(values, shifted), g.interpolate(values, s))
+    # in the last cell, θ blends node n-1 with node 0
+    last = torch.tensor([[0.0, 0.0, math.pi - g.spacing[2] / 4]], dtype=torch.float64)
+    expected = 0.75 * values[0, 0, 0] + 0.25 * values[0, 0, -1]
+    torch.testing.assert_close(g.interpolate(values, last)[0], expected)
+
+
+def test_value_grid_reports_outside_and_nan_as_unsafe():
+    g = Grid([-1, -1, -math.pi], [1, 1, math.pi], (11, 11, 8))
+    vg = ValueGrid(g, torch.ones(g.shape))        # safe everywhere on the grid
+    s = torch.tensor([[0.0, 0.0, 0.0], [1.0, 1.0, 3.0], [1.01, 0.0, 0.0], [0.0, -1.2, 0.0],
+                      [float("nan"), 0.0, 0.0], [0.0, 0.0, float("inf")], [0.0, 0.0, 100.0]])
+    v = vg.value(s)
+    assert v[0] == 1 and v[1] == 1 and v[6] == 1            # boundary nodes are inside; θ wraps
+    assert torch.isneginf(v[2:6]).all()
+    assert vg.unsafe(s).tolist() == [False, False, True, True, True, True, False]
+
+
+def _disk_and_box_margin(n, radius=0.0):
+    g = Grid([-3, -3, -math.pi], [3, 3, math.pi], (n, n, 4), dtype=torch.float64)
+    X, Y = (c.numpy() for c in torch.meshgrid(g.coordinates(0), g.coordinates(1), indexing="ij"))
+    disk_c, disk_r = np.array([-1.0, 0.5]), 0.8
+    box_c, box_h = np.array([1.2, -0.6]), np.array([0.6, 0.9])
+    occ = (np.hypot(X - disk_c[0], Y - disk_c[1]) <= disk_r) | (
+        (np.abs(X - box_c[0]) <= box_h[0]) & (np.abs(Y - box_c[1]) <= box_h[1]))
+    d_disk = np.hypot(X - disk_c[0], Y - disk_c[1]) - disk_r
+    qx, qy = np.abs(X - box_c[0]) - box_h[0], np.abs(Y - box_c[1]) - box_h[1]
+    d_box = np.hypot(np.maximum(qx, 0), np.maximum(qy, 0)) + np.minimum(np.maximum(qx, qy), 0)
+    return g, occ, np.minimum(d_disk, d_box) - radius
+
+
+@pytest.mark.parametrize("n", [61, 121])
+@pytest.mark.parametrize("radius", [0.0, 0.18])
+def test_signed_distance_matches_analytic_disk_and_box(n, radius):
+    g, occ, exact = _disk_and_box_margin(n, radius)
+    sd = signed_distance(occ, g, robot_radius=radius, outside_is_failure=False).numpy()
+    h = g.spacing[0]
+    assert np.abs(sd - exact).max() <= h
+    assert (np.sign(sd[np.abs(exact) > h]) == np.sign(exact[np.abs(exact) > h])).all()
+
+
+def test_outside_counts_as_failure_by_default():
+    g = Grid([0, 0, -math.pi], [2, 2, math.pi], (21, 21, 4))
+    sd = signed_distance(np.zeros((21, 21), bool), g)
+    assert sd[0, 10] == 0 and sd[10, 20] == 0                       # on the domain edge
+    assert sd[10, 10] == pytest.approx(1.0)                          # 1 m from every edge
+    assert signed_distance(np.zeros((21, 21), bool), g, outside_is_failure=False).min() > 1.0
+
+
+def test_margin_input_errors():
+    g = Grid([0, 0, -math.pi], [2, 1, math.pi], (21, 21, 4))
+    with pytest.raises(ValueError, match="square cells"):
+        signed_distance(np.zeros((21, 21), bool), g)
+    g = Grid([0, 0, -math.pi], [2, 2, math.pi], (21, 21, 4))
+    with pytest.raises(ValueError, match="does not match"):
+        signed_distance(np.zeros((20, 21), bool), g)
+    assert broadcast_margin(torch.zeros(21, 21), g).shape == g.shape
+    with pytest.raises(ValueError, match="fits neither"):
+        broadcast_margin(torch.zeros(21, 4), g)
