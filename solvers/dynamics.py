@@ -8,6 +8,8 @@ and keep the leading batch shape; dtype and device come from the inputs.
 from __future__ import annotations
 
 
+import math
+
 import torch
 from torch import Tensor
 
@@ -94,6 +96,21 @@ class ControlAffineDynamics:
         terms precomputed. Subclasses override this with closed forms; the default closes over ``s``."""
         return lambda p: self.hamiltonian(s, p)
 
+    def rollout(self, s0: Tensor, actions: Tensor, dt: float) -> Tensor:
+        """Explicit-Euler trajectories without disturbance: ``s_{t+1} = s_t + dt f(s_t, a_t, 0)``.
+
+        ``s0`` ``(..., n)``, ``actions`` ``(..., T, m)`` → states ``(..., T+1, n)`` (``s0`` first).
+        """
+        states = [s0]
+        for t in range(actions.shape[-2]):
+            states.append(states[-1] + dt * self.dynamics(states[-1], actions[..., t, :]))
+        return torch.stack(states, -2)
+
+
+def wrap_angle(theta: Tensor) -> Tensor:
+    """Angles wrapped to ``[-π, π)``."""
+    return torch.remainder(theta + math.pi, 2 * math.pi) - math.pi
+
 
 def _box(lo: float, hi: float, dim: int) -> tuple[list[float], list[float]]:
     return [lo] * dim, [hi] * dim
@@ -137,6 +154,17 @@ class Unicycle3D(ControlAffineDynamics):
         if d is not None:
             out = out + torch.nn.functional.pad(d, (0, 1))
         return out
+
+    def rollout(self, s0: Tensor, actions: Tensor, dt: float) -> Tensor:
+        """The explicit-Euler rollout of the base class in closed form (cumulative sums, no loop over T);
+        headings are wrapped to ``[-π, π)``."""
+        v, w = actions[..., 0], actions[..., 1]
+        zero = torch.zeros_like(v[..., :1])
+        theta = s0[..., 2:3] + torch.cat([zero, torch.cumsum(w * dt, -1)], -1)          # (..., T+1)
+        step = v * dt
+        x = s0[..., 0:1] + torch.cat([zero, torch.cumsum(step * torch.cos(theta[..., :-1]), -1)], -1)
+        y = s0[..., 1:2] + torch.cat([zero, torch.cumsum(step * torch.sin(theta[..., :-1]), -1)], -1)
+        return torch.stack([x, y, wrap_angle(theta)], -1)
 
     def _heading_costate(self, s: Tensor, p: Tensor) -> Tensor:
         return p[..., 0] * torch.cos(s[..., 2]) + p[..., 1] * torch.sin(s[..., 2])

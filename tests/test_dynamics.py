@@ -21,16 +21,19 @@ def brute_force(dyn, s, p, n=21):
     return pf.min(-1).values.max(-1).values, f, A, D
 
 
+def random_states_and_costates(dyn, seed, n=64):
+    gen = torch.Generator().manual_seed(seed)
+    s = (torch.rand(n, dyn.state_dim, generator=gen, dtype=torch.float64) - 0.5) * 8
+    return s, torch.randn(n, dyn.state_dim, generator=gen, dtype=torch.float64)
+
+
 SYSTEMS = [Unicycle3D(0.1, 1.0, 1.0, 0.1), Unicycle3D(0.0, 0.5, 0.8, 0.05), Unicycle3D(-0.3, 1.0, 1.5, 0.2),
            Integrator2D(1.0, 0.3), Integrator2D(0.2, 0.5)]
 
 
 @pytest.mark.parametrize("dyn", SYSTEMS, ids=repr)
 def test_hamiltonian_matches_brute_force(dyn):
-    gen = torch.Generator().manual_seed(0)
-    n = dyn.state_dim
-    s = (torch.rand(64, n, generator=gen, dtype=torch.float64) - 0.5) * 8
-    p = torch.randn(64, n, generator=gen, dtype=torch.float64)
+    s, p = random_states_and_costates(dyn, 0)
     h_ref, _, _, _ = brute_force(dyn, s, p)
     torch.testing.assert_close(dyn.hamiltonian(s, p), h_ref, atol=1e-12, rtol=0)
     # the generic affine formula of the base class agrees with each closed form
@@ -41,10 +44,7 @@ def test_hamiltonian_matches_brute_force(dyn):
 
 @pytest.mark.parametrize("dyn", SYSTEMS, ids=repr)
 def test_optimal_control_and_disturbance_attain_the_saddle(dyn):
-    gen = torch.Generator().manual_seed(1)
-    n = dyn.state_dim
-    s = (torch.rand(64, n, generator=gen, dtype=torch.float64) - 0.5) * 8
-    p = torch.randn(64, n, generator=gen, dtype=torch.float64)
+    s, p = random_states_and_costates(dyn, 1)
     a, d = dyn.optimal_control(s, p), dyn.optimal_disturbance(s, p)
     assert ((a >= dyn.control_lo) & (a <= dyn.control_hi)).all()
     assert ((d >= dyn.dist_lo) & (d <= dyn.dist_hi)).all()
@@ -61,9 +61,7 @@ def test_optimal_control_and_disturbance_attain_the_saddle(dyn):
 
 @pytest.mark.parametrize("dyn", SYSTEMS, ids=repr)
 def test_dissipation_bound_dominates_partials(dyn):
-    gen = torch.Generator().manual_seed(2)
-    s = (torch.rand(32, dyn.state_dim, generator=gen, dtype=torch.float64) - 0.5) * 8
-    p = torch.randn(32, dyn.state_dim, generator=gen, dtype=torch.float64)
+    s, p = random_states_and_costates(dyn, 2, n=32)
     _, f, _, _ = brute_force(dyn, s, p)
     bound = dyn.dissipation_bound(s)
     torch.testing.assert_close(bound, f.abs().amax(dim=(1, 2)), atol=1e-12, rtol=0)

@@ -49,18 +49,21 @@ def eno2(u: Tensor, dim: int, spacing: float) -> tuple[Tensor, Tensor]:
 
 
 def weno3(u: Tensor, dim: int, spacing: float) -> tuple[Tensor, Tensor]:
-    """Third-order WENO (two 3-point stencils, ideal weights 1/3 and 2/3); 2 ghost cells per side."""
-    d = _diffs(u, dim, spacing)            # n + 3
+    """Third-order WENO (two 3-point stencils, ideal weights 1/3 and 2/3); 2 ghost cells per side.
+
+    Written as ``central + ω · (one-sided − central)``: with ``s`` the differences of the first
+    differences, ``one-sided − central = −(s_mid − s_side)/2`` and ``ω_side = 1/(1 + 2 q_side/q_mid)`` with
+    ``q = (s² + ε)²`` — the textbook weights, in fewer tensor operations.
+    """
+    d = _diffs(u, dim, spacing)            # n + 3 first differences; backward difference at node i is d[i+1]
     n = d.shape[dim] - 3
-    beta = _diffs(d, dim, 1.0).square()    # n + 2 smoothness indicators
-    dm, d0, dp, dpp = (_sl(d, dim, k, n) for k in range(4))     # d_{i-1}, d_i, d_{i+1}, d_{i+2} (backward diffs)
-    b_left, b_mid, b_right = (_sl(beta, dim, k, n) for k in range(3))
-    central = 0.5 * (d0 + dp)
-    w_mid = (2.0 / 3.0) / (b_mid + WENO_EPS).square()
-    w_l = (1.0 / 3.0) / (b_left + WENO_EPS).square()
-    w_r = (1.0 / 3.0) / (b_right + WENO_EPS).square()
-    left = (w_l * (1.5 * d0 - 0.5 * dm) + w_mid * central) / (w_l + w_mid)
-    right = (w_r * (1.5 * dp - 0.5 * dpp) + w_mid * central) / (w_r + w_mid)
+    s = _diffs(d, dim, 1.0)                # n + 2
+    q = (s.square() + WENO_EPS).square()
+    s_left, s_mid, s_right = (_sl(s, dim, k, n) for k in range(3))
+    q_left, q_mid, q_right = (_sl(q, dim, k, n) for k in range(3))
+    central = 0.5 * (_sl(d, dim, 1, n) + _sl(d, dim, 2, n))
+    left = central - 0.5 * (s_mid - s_left) * q_mid / (q_mid + 2.0 * q_left)
+    right = central - 0.5 * (s_right - s_mid) * q_mid / (q_mid + 2.0 * q_right)
     return left, right
 
 

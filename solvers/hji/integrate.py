@@ -93,7 +93,14 @@ class WindowIntegrator:
         self.alpha = dynamics.dissipation_bound(states).unbind(-1)
         # A compiled step fuses the stencil arithmetic into a few loops (≈4× on CPU); it specialises on the
         # window's shape and on dt, so the solver buckets window shapes and calls it with one fixed dt.
-        self.fused_step = torch.compile(self.step, dynamic=False) if compile else self.step
+        self.fused_step = self.step
+        if compile:
+            # every integrator's ``step`` is one code object to dynamo, so its recompile limit (8 by default)
+            # counts all window shapes together; raise it so later windows do not silently fall back to eager
+            dynamo = torch._dynamo.config
+            dynamo.recompile_limit = max(dynamo.recompile_limit, 256)
+            dynamo.accumulated_recompile_limit = max(dynamo.accumulated_recompile_limit, 4096)
+            self.fused_step = torch.compile(self.step, dynamic=False)
 
     def rate(self, work: Tensor) -> Tensor:
         """``dV/dτ`` on the window ``(*window_shape)`` from the working tensor (window + ghost cells)."""
@@ -113,26 +120,32 @@ class WindowIntegrator:
             rights.append(right)
         return lax_friedrichs_rate(self.hamiltonian, lefts, rights, self.alpha)
 
-    def _with_inner(self, work: Tensor, inner_values: Tensor) -> Tensor:
-        if inner_values.shape == work.shape:
-            return inner_values
-        out = work.clone()
-        out[self.inner] = inner_values
-        return out
-
     def step(self, work: Tensor, margin: Tensor, dt: float) -> Tensor:
-        """One TVD-RK step of length ``dt`` [s of τ]; returns the new window values ``min(g, V⁺)``."""
-        v0 = work[self.inner]
+        """One TVD-RK step of length ``dt`` [s of τ]; returns the new window values ``min(g, V⁺)``.
+
+        For a window smaller than ``work`` the Runge-Kutta stages are written into ``work``'s window in
+        place (the ghost cells around it stay frozen), so ``work`` holds the last stage afterwards: store
+        the returned values back into it.
+        """
+        full = work.shape == margin.shape
+        v0 = work if full else work[self.inner].clone()
+
+        def stage(values: Tensor) -> Tensor:
+            if full:
+                return values
+            work[self.inner] = values
+            return work
+
         v1 = v0 + dt * self.rate(work)
         if self.time_order == 1:
             new = v1
         elif self.time_order == 2:
-            v2 = v1 + dt * self.rate(self._with_inner(work, v1))
+            v2 = v1 + dt * self.rate(stage(v1))
             new = 0.5 * (v0 + v2)
         else:
-            v2 = v1 + dt * self.rate(self._with_inner(work, v1))
+            v2 = v1 + dt * self.rate(stage(v1))
             vh = 0.75 * v0 + 0.25 * v2
-            v3 = vh + dt * self.rate(self._with_inner(work, vh))
+            v3 = vh + dt * self.rate(stage(vh))
             new = v0 / 3.0 + (2.0 / 3.0) * v3
         return torch.minimum(new, margin)
 

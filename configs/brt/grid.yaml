@@ -1,0 +1,17 @@
+# Grid HJI backend: keyword arguments of solvers.hji.HJISolver plus the grid it solves on.
+# Defaults follow the paper's set-up (0.1 m map cells) with the solver issue's numerics.
+backend: grid
+grid:
+  theta_cells: 40          # heading nodes over [-pi, pi)
+settings:
+  scheme: weno3            # upwind1 | eno2 | weno3 | weno5
+  time_order: 3            # TVD-RK order
+  cfl: 0.75
+  tol: 1.0e-3              # max |dV| per check_every seconds of tau, on the band |V| < band
+  convergence: band        # band | global
+  band: 0.2
+  check_every: 0.5
+  max_tau: 30.0
+  margin_cap: 0.5          # exact for every level below the cap; the filter acts near 0.1
+  local: true              # warm starts recompute a growing window around the change
+  compile: false           # torch.compile the RK step (faster repeated solves, seconds to compile)

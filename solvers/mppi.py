@@ -1,0 +1,142 @@
+"""Model Predictive Path Integral control (Williams et al. 2016; 2017, Alg. 2), batched over robots.
+
+One :meth:`MPPI.command` samples ``K`` perturbed control sequences per robot, rolls them all out at once
+(``(B, K, T+1, n)`` states, the dynamics' ``rollout``), scores them with the cost callable, and moves the
+nominal sequence by the exponentially weighted mean perturbation. Controls are clamped to their bounds
+before the rollout, so the cost and the update see the controls that would actually be applied. The
+nominal sequence is shifted by one step and reused by the next call (warm start).
+"""
+from __future__ import annotations
+
+from typing import Callable, Sequence
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from solvers.dynamics import ControlAffineDynamics
+
+Cost = Callable[[Tensor, Tensor], Tensor]
+
+
+def savgol_coefficients(window: int, order: int) -> np.ndarray:
+    """Savitzky–Golay smoothing coefficients (the fitted polynomial's value at the window centre)."""
+    if window < 3 or window % 2 == 0 or order >= window:
+        raise ValueError(f"Savitzky-Golay needs an odd window >= 3 larger than the order, got {window}, {order}")
+    half = window // 2
+    vander = np.vander(np.arange(-half, half + 1, dtype=np.float64), order + 1, increasing=True)
+    return np.linalg.pinv(vander)[0]
+
+
+class MPPI:
+    """Sampling-based MPC with the MPPI update.
+
+    Args:
+        dynamics: a :class:`~solvers.dynamics.ControlAffineDynamics` (its ``rollout`` is used, without
+            disturbance) — or any object with ``rollout(s0 (..., n), actions (..., T, m), dt)``.
+        cost: ``cost(states (B, K, T+1, n), actions (B, K, T, m)) -> (B, K)`` (see :mod:`solvers.costs`).
+        num_samples: ``K`` sampled sequences per robot.
+        horizon: ``T`` steps of ``dt`` seconds.
+        noise_sigma: per-control standard deviations ``(m,)`` or a covariance ``(m, m)``.
+        temperature: ``λ`` of the exponential weights (and of the control-cost term).
+        u_min, u_max: control bounds ``(m,)``; default to the dynamics' control box.
+        noise_mu: mean of the sampling noise ``(m,)`` (e.g. a forward bias when ``v`` is bounded below).
+        u_init: control appended after each shift, and the initial sequence; defaults to 0 clamped.
+        control_cost: weight ``γ`` of MPPI's information-theoretic control cost ``γ Σ_t u_tᵀ Σ⁻¹ ε_t``
+            (Williams et al. 2017: ``γ = λ(1 − α)``; pytorch_mppi uses ``γ = λ``, Nav2 defaults to 0.015, which
+            regularises far less towards zero controls); 0 disables it.
+        smoothing: odd Savitzky–Golay window over the updated sequence (as Nav2's MPPI), or ``None``.
+        seed: robot ``b`` draws its noise from a generator seeded ``seed + b``, so a batched call equals
+            ``B`` single-robot planners seeded ``seed, seed+1, ...``.
+        device, dtype: of the planner's tensors.
+    """
+
+    def __init__(self, dynamics: ControlAffineDynamics, cost: Cost, num_samples: int = 1024, horizon: int = 30,
+                 dt: float = 0.1, noise_sigma: Sequence[float] | Tensor = (0.5, 0.8), temperature: float = 1.0,
+                 u_min: Sequence[float] | None = None, u_max: Sequence[float] | None = None,
+                 noise_mu: Sequence[float] | None = None, u_init: Sequence[float] | None = None,
+                 control_cost: float = 0.015, smoothing: int | None = None, smoothing_order: int = 2,
+                 seed: int = 0, device: torch.device | str | None = None,
+                 dtype: torch.dtype = torch.float32) -> None:
+        if num_samples < 1 or horizon < 1 or not dt > 0 or not temperature > 0:
+            raise ValueError("num_samples and horizon must be >= 1, dt and temperature > 0; got "
+                             f"{num_samples}, {horizon}, {dt}, {temperature}")
+        self.dynamics, self.cost = dynamics, cost
+        self.K, self.T, self.dt, self.lam = int(num_samples), int(horizon), float(dt), float(temperature)
+        self.control_cost, self.seed = float(control_cost), int(seed)
+        kw = dict(device=torch.device(device) if device is not None else None, dtype=dtype)
+        lo = dynamics.control_lo if u_min is None else u_min
+        hi = dynamics.control_hi if u_max is None else u_max
+        self.u_min, self.u_max = torch.as_tensor(lo, **kw).clone(), torch.as_tensor(hi, **kw).clone()
+        m = self.u_min.numel()
+        if (self.u_min > self.u_max).any():
+            raise ValueError(f"u_min {self.u_min.tolist()} exceeds u_max {self.u_max.tolist()}")
+        sigma = torch.as_tensor(noise_sigma, dtype=torch.float64)
+        cov = torch.diag(sigma.square()) if sigma.ndim == 1 else sigma
+        if cov.shape != (m, m):
+            raise ValueError(f"noise_sigma must be ({m},) standard deviations or a ({m}, {m}) covariance")
+        self.noise_chol = torch.linalg.cholesky(cov).to(**kw)
+        self.noise_precision = torch.linalg.inv(cov).to(**kw)
+        self.noise_mu = torch.zeros(m, **kw) if noise_mu is None else torch.as_tensor(noise_mu, **kw)
+        init = torch.zeros(m, **kw) if u_init is None else torch.as_tensor(u_init, **kw)
+        self.u_init = torch.maximum(torch.minimum(init, self.u_max), self.u_min)
+        self.smoothing = None
+        if smoothing:
+            coeffs = savgol_coefficients(int(smoothing), int(smoothing_order))
+            self.smoothing = torch.as_tensor(coeffs, **kw).reshape(1, 1, -1)
+        self.device, self.dtype = kw["device"], dtype
+        self.U: Tensor | None = None                  # nominal sequence (B, T, m)
+        self.last_costs: Tensor | None = None         # sample costs (B, K) of the last command
+        self._generators: list[torch.Generator] = []
+
+    def reset(self) -> None:
+        """Forget the nominal sequence and restart every robot's noise stream from its seed."""
+        self.U, self._generators = None, []
+
+    # --- one planning step -------------------------------------------------------------------------------
+    def command(self, state: Tensor) -> Tensor:
+        """The action to apply now: ``(m,)`` for a state ``(n,)``, ``(B, m)`` for states ``(B, n)``."""
+        s = torch.as_tensor(state, device=self.device, dtype=self.dtype)
+        single = s.ndim == 1
+        s = s.reshape(-1, s.shape[-1])
+        B = s.shape[0]
+        if self.U is None or self.U.shape[0] != B:
+            self.U = self.u_init.expand(B, self.T, -1).clone()
+            self._generators = []
+        noise = self._sample(B)                                          # (B, K, T, m)
+        U = self.U[:, None]
+        controls = torch.maximum(torch.minimum(U + noise, self.u_max), self.u_min)
+        noise = controls - U                                             # what was actually applied
+        states = self.dynamics.rollout(s[:, None, :].expand(B, self.K, -1), controls, self.dt)
+        costs = self.cost(states, controls)                              # (B, K)
+        if self.control_cost:
+            costs = costs + self.control_cost * torch.einsum(
+                "btm,mn,bktn->bk", self.U, self.noise_precision, noise)
+        big = torch.finfo(costs.dtype).max / 4          # NaN / inf costs lose, without NaN weights
+        costs = torch.nan_to_num(costs, nan=big, posinf=big)
+        weights = torch.softmax(-(costs - costs.min(-1, keepdim=True).values) / self.lam, -1)
+        U = self.U + torch.einsum("bk,bktm->btm", weights, noise)
+        if self.smoothing is not None:
+            U = self._smooth(U)
+        U = torch.maximum(torch.minimum(U, self.u_max), self.u_min)
+        action = U[:, 0].clone()
+        self.U = torch.cat([U[:, 1:], self.u_init.expand(B, 1, -1)], 1)
+        self.last_costs = costs
+        return action[0] if single else action
+
+    def _sample(self, B: int) -> Tensor:
+        while len(self._generators) < B:
+            gen = torch.Generator(device=self.device or "cpu")
+            gen.manual_seed(self.seed + len(self._generators))
+            self._generators.append(gen)
+        m = self.u_min.numel()
+        eps = torch.stack([torch.randn(self.K, self.T, m, generator=g, device=self.device, dtype=self.dtype)
+                           for g in self._generators[:B]])
+        return eps @ self.noise_chol.T + self.noise_mu
+
+    def _smooth(self, U: Tensor) -> Tensor:
+        B, T, m = U.shape
+        half = self.smoothing.shape[-1] // 2
+        x = U.transpose(1, 2).reshape(B * m, 1, T)
+        x = torch.nn.functional.pad(x, (half, half), mode="replicate")
+        return torch.nn.functional.conv1d(x, self.smoothing).reshape(B, m, T).transpose(1, 2)

@@ -1,0 +1,118 @@
+"""MPPI: reaching goals, going around walls, bounds, batching and determinism."""
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from solvers.costs import (ControlEffort, CostSum, GoalDistance, MapCollision, TerminalGoal, bilinear_lookup,
+                           build_cost)
+from solvers.dynamics import Unicycle3D
+from solvers.mppi import MPPI, savgol_coefficients
+
+DYN = Unicycle3D(0.0, 1.0, 1.0, 0.0)
+RES, ORIGIN = 0.1, (0.0, 0.0)
+
+
+def drive(planner, state, steps, dt=0.1):
+    """Closed loop on the planner's own (Euler) model; returns states (steps+1, 3) and actions (steps, 2)."""
+    states, actions = [torch.as_tensor(state, dtype=torch.float32)], []
+    for _ in range(steps):
+        a = planner.command(states[-1])
+        actions.append(a)
+        states.append(DYN.rollout(states[-1], a[None], dt)[-1])
+    return torch.stack(states), torch.stack(actions)
+
+
+def wall_map():
+    """8 × 8 m at 0.1 m; a 3 m wall across x ∈ [3.5, 4.0], y ∈ [2.5, 5.5], right on the straight line."""
+    occ = np.zeros((80, 80), np.float32)
+    occ[35:40, 25:55] = 1.0
+    return occ
+
+
+def test_free_space_reaches_a_goal_5m_away():
+    goal = (6.0, 4.0)
+    planner = MPPI(DYN, CostSum([GoalDistance(goal)]), num_samples=512, horizon=20, noise_sigma=(0.5, 1.0),
+                   seed=0)
+    states, actions = drive(planner, (1.0, 4.0, 0.0), 90)
+    distance = (states[:, :2] - torch.tensor(goal)).norm(dim=-1)
+    assert float(distance.min()) < 0.2            # reached (a closed loop stops at its goal tolerance)
+    assert int(distance.argmin()) < 80            # at a good fraction of v_max
+    assert ((actions >= planner.u_min) & (actions <= planner.u_max)).all()
+
+
+def test_goes_around_a_wall_without_entering_it():
+    occ = wall_map()
+    goal = (6.0, 4.0)
+    cost = build_cost({"goal": {"weight": 1.0}, "collision": {"weight": 1e4}},
+                      goal=goal, occupancy=occ, origin=ORIGIN, resolution=RES)
+    planner = MPPI(DYN, cost, num_samples=1024, horizon=30, noise_sigma=(0.5, 1.0), seed=1)
+    states, actions = drive(planner, (2.0, 4.0, 0.0), 200)
+    occupied = bilinear_lookup(torch.as_tensor(occ), ORIGIN, RES, states[:, :2])
+    assert float(occupied.max()) < 0.5, "entered the wall"
+    assert float((states[:, :2] - torch.tensor(goal)).norm(dim=-1).min()) < 0.3, "did not get around"
+    assert ((actions >= planner.u_min) & (actions <= planner.u_max)).all()
+
+
+def test_batched_call_equals_single_robot_calls_with_the_same_seeds():
+    goal = torch.tensor([[5.0, 5.0], [1.0, 6.0], [6.0, 1.0]])
+    starts = torch.tensor([[1.0, 1.0, 0.0], [2.0, 2.0, 1.0], [4.0, 4.0, -2.0]])
+    batched = MPPI(DYN, GoalDistance(goal), num_samples=256, horizon=15, seed=10)
+    singles = [MPPI(DYN, GoalDistance(goal[b]), num_samples=256, horizon=15, seed=10 + b) for b in range(3)]
+    for _ in range(3):
+        a = batched.command(starts)
+        for b in range(3):
+            torch.testing.assert_close(a[b], singles[b].command(starts[b]), atol=1e-6, rtol=1e-5)
+        starts = DYN.rollout(starts, a[:, None], 0.1)[:, -1]
+
+
+def test_same_seed_gives_identical_actions_and_reset_restarts():
+    make = lambda: MPPI(DYN, GoalDistance((3.0, 3.0)), num_samples=128, horizon=10, seed=5)
+    p1, p2 = make(), make()
+    s = torch.tensor([0.5, 0.5, 0.3])
+    first = [p1.command(s) for _ in range(4)]
+    assert all(torch.equal(a, p2.command(s)) for a in first)
+    p1.reset()
+    assert torch.equal(p1.command(s), first[0])
+    assert not torch.equal(make().command(s), MPPI(DYN, GoalDistance((3.0, 3.0)), num_samples=128, horizon=10,
+                                                  seed=6).command(s))
+
+
+def test_any_callable_cost_and_clamped_controls_reach_it():
+    seen = {}
+
+    def cost(states, actions):
+        seen["shape"] = states.shape, actions.shape
+        v, w = actions[..., 0], actions[..., 1]
+        seen["bounded"] = bool(((v >= 0) & (v <= 1) & (w.abs() <= 1)).all())
+        return -states[..., -1, 0]                    # go as far +x as possible
+
+    planner = MPPI(DYN, cost, num_samples=256, horizon=8, noise_sigma=(2.0, 2.0), temperature=0.05)
+    for _ in range(10):                               # the nominal sequence moves towards full speed
+        a = planner.command(torch.zeros(2, 3))
+        assert seen["shape"] == ((2, 256, 9, 3), (2, 256, 8, 2)) and seen["bounded"]
+    assert a.shape == (2, 2) and (a[:, 0] > 0.6).all()
+
+
+def test_smoothing_and_cost_terms():
+    c = savgol_coefficients(5, 2)
+    assert c.sum() == pytest.approx(1.0)
+    assert np.allclose(c @ np.arange(5.0) ** 2, 4.0)       # exact on quadratics: the value at the centre
+    planner = MPPI(DYN, GoalDistance((3.0, 0.0)), num_samples=64, horizon=12, smoothing=5)
+    assert planner.command(torch.zeros(3)).shape == (2,)
+    with pytest.raises(ValueError, match="odd window"):
+        MPPI(DYN, GoalDistance((3.0, 0.0)), smoothing=4)
+    s = torch.zeros(1, 2, 4, 3)
+    s[..., 0] = torch.arange(4.0)
+    a = torch.ones(1, 2, 3, 2)
+    assert torch.allclose(GoalDistance((3.0, 0.0))(s, a), torch.tensor([[3.0, 3.0]]))
+    assert torch.allclose(TerminalGoal((3.0, 0.0))(s, a), torch.zeros(1, 2))
+    assert torch.allclose(ControlEffort((0.5, 1.0))(s, a), torch.full((1, 2), 4.5))
+    occ = torch.zeros(4, 4)
+    occ[1, 2] = 1.0
+    hit = bilinear_lookup(occ, (0.0, 0.0), 1.0, torch.tensor([[1.5, 2.5], [1.0, 2.5], [9.0, 0.0]]))
+    assert hit.tolist() == [1.0, 0.5, 1.0]                       # centre, half way to a free cell, off-map
+    with pytest.raises(ValueError, match="unknown cost term"):
+        build_cost({"speed": {}})
+    assert isinstance(MapCollision(occ.numpy(), (0, 0), 1.0)(s, a), torch.Tensor)
