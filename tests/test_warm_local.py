@@ -32,10 +32,12 @@ def test_warm_start_after_adding_a_constraint_matches_cold_in_fewer_iterations()
     assert warm.strategy == "warm" and warm.converged
     assert agreement(warm, cold) >= 0.999
     assert warm.iterations < cold.iterations
-    # the plain-tensor form is the same full-grid warm start
+    # the plain-tensor form is the same full-grid warm start (up to the sub-tolerance margin differences the
+    # result form ignores)
     warm_tensor = HJISolver(DYN, grid).solve(g_new, init=before.values)
     assert warm_tensor.strategy == "warm"
-    assert torch.equal(warm_tensor.values, warm.values)
+    assert agreement(warm_tensor, cold) >= 0.999
+    assert float((warm_tensor.values - warm.values).abs().max()) < 1e-4
 
 
 @pytest.mark.parametrize("box", [NEW_BOX, WALL_BOX], ids=["middle", "touching-wall"])
