@@ -4,8 +4,9 @@
 
 8 × 8 m room as an 80 × 80 occupancy grid at 0.1 m with a wall between start and goal; cost = Σ_t distance
 to goal + 1e4 · occupancy (bilinear), the same for both tools; T = 30, dt = 0.1, Σ = diag(0.5², 0.8²),
-noise mean (0.3, 0), λ = 1, v ∈ [0, 1], |ω| ≤ 1; torch.set_num_threads(2). Reports the median time per
-``command()`` after warm-up, B = 16 robots × K = 1024 in one call (ours), and — so that quality is not
+noise mean (0.3, 0), λ = 1, γ = λ, v ∈ [0, 1], |ω| ≤ 1; torch.set_num_threads(2). Reports the median time
+per ``command()`` after warm-up (ours eager and torch.compile'd, compile excluded), B = 16 robots ×
+K = 1024 in one call (ours), and — so that quality is not
 traded for speed — the mean distance to the goal and the collisions over a short closed-loop rollout.
 """
 from __future__ import annotations
@@ -39,11 +40,11 @@ def occupancy() -> np.ndarray:
     return occ
 
 
-def ours(K: int, seed: int = 0) -> MPPI:
+def ours(K: int, seed: int = 0, compile: bool = False) -> MPPI:
     occ = occupancy()
     cost = CostSum([GoalDistance(GOAL), MapCollision(occ, ORIGIN, RES, weight=1e4)])
     return MPPI(DYN, cost, num_samples=K, horizon=T, dt=DT, noise_sigma=SIGMA, noise_mu=MU, temperature=1.0,
-                control_cost=1.0, seed=seed)          # γ = λ, as pytorch_mppi
+                control_cost=1.0, seed=seed, compile=compile)          # γ = λ, as pytorch_mppi
 
 
 def reference(K: int):
@@ -107,21 +108,27 @@ def main(argv=None):
     state = torch.tensor(START)
     rows = []
     for K in (int(k) for k in args.samples.split(",")):
-        row = {"K": K, "ours_ms": 1e3 * time_commands(ours(K), state, args.repeats)}
+        row = {"K": K, "ours_ms": 1e3 * time_commands(ours(K), state, args.repeats),
+               "ours_compiled_ms": 1e3 * time_commands(ours(K, compile=True), state, args.repeats)}
         if have_ref:
             row["pytorch_mppi_ms"] = 1e3 * time_commands(reference(K), state, args.repeats)
             row["speedup"] = row["pytorch_mppi_ms"] / row["ours_ms"]
+            row["speedup_compiled"] = row["pytorch_mppi_ms"] / row["ours_compiled_ms"]
         rows.append(row)
-    batch = {"B": 16, "K": 1024,
-             "ours_ms": 1e3 * time_commands(ours(1024), state.expand(16, 3).contiguous(), args.repeats)}
-    quality = {"ours": closed_loop(ours(1024), args.rollout_steps)}
+    states16 = state.expand(16, 3).contiguous()
+    batch = {"B": 16, "K": 1024, "ours_ms": 1e3 * time_commands(ours(1024), states16, args.repeats),
+             "ours_compiled_ms": 1e3 * time_commands(ours(1024, compile=True), states16, args.repeats)}
+    quality = {"ours": closed_loop(ours(1024), args.rollout_steps),
+               "ours (compiled)": closed_loop(ours(1024, compile=True), args.rollout_steps)}
     if have_ref:
         quality["pytorch_mppi"] = closed_loop(reference(1024), args.rollout_steps)
-    print("K | ours ms/command | pytorch_mppi ms/command | speed-up")
-    print("--- | --- | --- | ---")
+    nan = float("nan")
+    print("K | ours ms/command | ours compiled | pytorch_mppi | speed-up | speed-up compiled")
+    print("--- | --- | --- | --- | --- | ---")
     for r in rows:
-        print(f"{r['K']} | {r['ours_ms']:.2f} | {r.get('pytorch_mppi_ms', float('nan')):.2f} | {r.get('speedup', float('nan')):.1f}")
-    print(f"\nB=16 robots × K=1024 in one call (ours): {batch['ours_ms']:.2f} ms")
+        print(f"{r['K']} | {r['ours_ms']:.2f} | {r['ours_compiled_ms']:.2f} | {r.get('pytorch_mppi_ms', nan):.2f} | "
+              f"{r.get('speedup', nan):.1f} | {r.get('speedup_compiled', nan):.1f}")
+    print(f"\nB=16 robots × K=1024 in one call (ours): {batch['ours_ms']:.2f} ms, compiled {batch['ours_compiled_ms']:.2f} ms")
     print(f"\nclosed loop, K=1024, {args.rollout_steps} steps: tool | mean distance to goal [m] | final [m] | collisions")
     for name, q in quality.items():
         print(f"{name} | {q['mean_distance_to_goal']:.3f} | {q['final_distance']:.3f} | {q['collisions']}")

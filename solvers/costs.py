@@ -60,24 +60,28 @@ class ControlEffort:
 
 def bilinear_lookup(grid: Tensor, origin: Sequence[float], resolution: float, xy: Tensor,
                     outside: float = 1.0) -> Tensor:
-    """Bilinear interpolation of a cell-centred 2D map at world positions.
+    """Bilinear interpolation of a cell-centred 2D map at world positions (one ``grid_sample`` kernel).
 
     ``grid`` is ``(W, H)`` in state order (``[ix, iy]``); cell ``(i, j)`` covers
     ``origin + [i, i+1) × [j, j+1)`` cells of ``resolution`` metres, its value sits at the cell centre.
-    ``xy`` is ``(..., 2)`` metres; positions off the map (or NaN) get ``outside``. Returns ``(...)``.
+    ``xy`` is ``(..., 2)`` metres. Beyond the map the value is ``outside`` — and within half a cell of the
+    map's edge it blends towards ``outside`` — so off-map positions cost like obstacles (fail closed).
+    NaN positions also get ``outside``. Returns ``(...)``.
     """
     W, H = grid.shape
-    fx = (xy[..., 0] - origin[0]) / resolution - 0.5
-    fy = (xy[..., 1] - origin[1]) / resolution - 0.5
-    inside = (fx >= -0.5) & (fx <= W - 0.5) & (fy >= -0.5) & (fy <= H - 0.5)
-    fx, fy = torch.nan_to_num(fx).clamp(0, W - 1), torch.nan_to_num(fy).clamp(0, H - 1)
-    x0, y0 = fx.floor().clamp(max=W - 2).long(), fy.floor().clamp(max=H - 2).long()
-    tx, ty = fx - x0, fy - y0
-    flat = grid.reshape(-1)
-    i00 = x0 * H + y0
-    v = ((1 - tx) * (1 - ty) * flat[i00] + (1 - tx) * ty * flat[i00 + 1]
-         + tx * (1 - ty) * flat[i00 + H] + tx * ty * flat[i00 + H + 1])
-    return torch.where(inside, v, torch.full_like(v, outside))
+    batch = xy.shape[:-1]
+    flat = xy.reshape(1, 1, -1, 2)
+    # grid_sample's (x, y) index (width, height) = (iy, ix); align_corners=False puts ±1 at the outer
+    # cell edges, i.e. cell centres at (i + 0.5) · resolution — this map convention
+    ix = (flat[..., 0] - origin[0]) / (resolution * W) * 2.0 - 1.0
+    iy = (flat[..., 1] - origin[1]) / (resolution * H) * 2.0 - 1.0
+    bad = torch.isnan(ix) | torch.isnan(iy)
+    coords = torch.stack([iy, ix], -1).nan_to_num(nan=2.0)
+    image = (grid - outside).reshape(1, 1, W, H).to(xy.dtype)          # zero padding = ``outside``
+    v = torch.nn.functional.grid_sample(image, coords, mode="bilinear", padding_mode="zeros",
+                                        align_corners=False).reshape(-1) + outside
+    v = torch.where(bad.reshape(-1), torch.full_like(v, outside), v)
+    return v.reshape(batch)
 
 
 class MapCollision:

@@ -49,6 +49,8 @@ class MPPI:
         seed: robot ``b`` draws its noise from a generator seeded ``seed + b``, so a batched call equals
             ``B`` single-robot planners seeded ``seed, seed+1, ...``.
         device, dtype: of the planner's tensors.
+        compile: fuse rollout, cost and update with ``torch.compile`` (seconds to compile per batch size;
+            the cost callable must be traceable).
     """
 
     def __init__(self, dynamics: ControlAffineDynamics, cost: Cost, num_samples: int = 1024, horizon: int = 30,
@@ -57,7 +59,7 @@ class MPPI:
                  noise_mu: Sequence[float] | None = None, u_init: Sequence[float] | None = None,
                  control_cost: float = 0.015, smoothing: int | None = None, smoothing_order: int = 2,
                  seed: int = 0, device: torch.device | str | None = None,
-                 dtype: torch.dtype = torch.float32) -> None:
+                 dtype: torch.dtype = torch.float32, compile: bool = False) -> None:
         if num_samples < 1 or horizon < 1 or not dt > 0 or not temperature > 0:
             raise ValueError("num_samples and horizon must be >= 1, dt and temperature > 0; got "
                              f"{num_samples}, {horizon}, {dt}, {temperature}")
@@ -85,6 +87,8 @@ class MPPI:
             coeffs = savgol_coefficients(int(smoothing), int(smoothing_order))
             self.smoothing = torch.as_tensor(coeffs, **kw).reshape(1, 1, -1)
         self.device, self.dtype = kw["device"], dtype
+        # rollout + cost + update fused by torch.compile (static shapes; the noise is drawn outside it)
+        self._update = torch.compile(self._improve, dynamic=False) if compile else self._improve
         self.U: Tensor | None = None                  # nominal sequence (B, T, m)
         self.last_costs: Tensor | None = None         # sample costs (B, K) of the last command
         self._generators: list[torch.Generator] = []
@@ -104,25 +108,30 @@ class MPPI:
             self.U = self.u_init.expand(B, self.T, -1).clone()
             self._generators = []
         noise = self._sample(B)                                          # (B, K, T, m)
-        U = self.U[:, None]
-        controls = torch.maximum(torch.minimum(U + noise, self.u_max), self.u_min)
-        noise = controls - U                                             # what was actually applied
-        states = self.dynamics.rollout(s[:, None, :].expand(B, self.K, -1), controls, self.dt)
-        costs = self.cost(states, controls)                              # (B, K)
-        if self.control_cost:
-            costs = costs + self.control_cost * torch.einsum(
-                "btm,mn,bktn->bk", self.U, self.noise_precision, noise)
-        big = torch.finfo(costs.dtype).max / 4          # NaN / inf costs lose, without NaN weights
-        costs = torch.nan_to_num(costs, nan=big, posinf=big)
-        weights = torch.softmax(-(costs - costs.min(-1, keepdim=True).values) / self.lam, -1)
-        U = self.U + torch.einsum("bk,bktm->btm", weights, noise)
-        if self.smoothing is not None:
-            U = self._smooth(U)
-        U = torch.maximum(torch.minimum(U, self.u_max), self.u_min)
+        U, costs = self._update(s, self.U, noise)
         action = U[:, 0].clone()
         self.U = torch.cat([U[:, 1:], self.u_init.expand(B, 1, -1)], 1)
         self.last_costs = costs
         return action[0] if single else action
+
+    def _improve(self, s: Tensor, U: Tensor, noise: Tensor) -> tuple[Tensor, Tensor]:
+        """One MPPI update of the nominal sequences ``U`` ``(B, T, m)`` from raw ``noise`` ``(B, K, T, m)``
+        at states ``s`` ``(B, n)``: returns the new ``U`` and the sample costs ``(B, K)``."""
+        B = s.shape[0]
+        controls = torch.maximum(torch.minimum(U[:, None] + noise, self.u_max), self.u_min)
+        noise = controls - U[:, None]                                    # what is actually applied
+        states = self.dynamics.rollout(s[:, None, :].expand(B, self.K, -1), controls, self.dt)
+        costs = self.cost(states, controls)                              # (B, K)
+        if self.control_cost:
+            weighted = (U @ self.noise_precision)[:, None]                # (B, 1, T, m)
+            costs = costs + self.control_cost * (noise * weighted).sum((-2, -1))
+        big = torch.finfo(costs.dtype).max / 4          # NaN / inf costs lose, without NaN weights
+        costs = torch.nan_to_num(costs, nan=big, posinf=big)
+        weights = torch.softmax(-(costs - costs.min(-1, keepdim=True).values) / self.lam, -1)
+        U = U + (weights[:, None, :] @ noise.flatten(2)).reshape(U.shape)
+        if self.smoothing is not None:
+            U = self._smooth(U)
+        return torch.maximum(torch.minimum(U, self.u_max), self.u_min), costs
 
     def _sample(self, B: int) -> Tensor:
         while len(self._generators) < B:
