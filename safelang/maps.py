@@ -1,0 +1,86 @@
+"""2D map grids of the ground plane: cell-centred rasters in state order, and the bridge to solver grids.
+
+Convention (DESIGN.md): a map is ``(W, H)`` indexed ``[ix, iy]``; ``origin`` is the world position of the
+corner of cell (0, 0) and ``resolution`` is metres per cell, so cell ``(i, j)`` covers
+``origin + resolution · ([i, i+1) × [j, j+1))`` and its centre is at ``origin + resolution · (i+½, j+½)``.
+The solver's node-based :class:`solvers.grid.Grid` built by :meth:`MapSpec.solver_grid` puts one node on
+each cell centre, so a map raster *is* the solver's occupancy input, cell for cell.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Iterable, Sequence
+
+import numpy as np
+import torch
+
+from solvers.grid import Grid
+
+
+@dataclass(frozen=True)
+class MapSpec:
+    """Geometry of a 2D map: ``origin`` (x, y) [m], ``resolution`` [m/cell], ``shape`` (W, H) cells."""
+
+    origin: tuple[float, float]
+    resolution: float
+    shape: tuple[int, int]
+
+    def __post_init__(self) -> None:
+        if not self.resolution > 0 or min(self.shape) < 2:
+            raise ValueError(f"a map needs resolution > 0 and at least 2×2 cells, got {self.resolution}, {self.shape}")
+
+    @staticmethod
+    def covering(lo: Sequence[float], hi: Sequence[float], resolution: float) -> "MapSpec":
+        """The map of ``resolution`` cells whose cells exactly tile ``[lo, hi]`` (rounded up to whole cells)."""
+        shape = tuple(int(math.ceil((h - l) / resolution - 1e-9)) for l, h in zip(lo, hi))
+        return MapSpec((float(lo[0]), float(lo[1])), float(resolution), shape)
+
+    @property
+    def extent(self) -> tuple[float, float, float, float]:
+        """``(x_min, x_max, y_min, y_max)`` [m] of the covered area."""
+        x0, y0 = self.origin
+        return x0, x0 + self.shape[0] * self.resolution, y0, y0 + self.shape[1] * self.resolution
+
+    def cell_centers(self) -> np.ndarray:
+        """World positions of all cell centres, ``(W, H, 2)``."""
+        x = self.origin[0] + (np.arange(self.shape[0]) + 0.5) * self.resolution
+        y = self.origin[1] + (np.arange(self.shape[1]) + 0.5) * self.resolution
+        return np.stack(np.meshgrid(x, y, indexing="ij"), -1)
+
+    def world_to_cell(self, xy: torch.Tensor) -> torch.Tensor:
+        """Integer cell index ``(..., 2)`` containing each world point ``(..., 2)`` (may lie off the map)."""
+        origin = torch.tensor(self.origin, dtype=xy.dtype, device=xy.device)
+        return torch.floor((xy - origin) / self.resolution).long()
+
+    def inside(self, ij: torch.Tensor) -> torch.Tensor:
+        """``(...)`` bool: cell indices ``(..., 2)`` on the map."""
+        return (ij[..., 0] >= 0) & (ij[..., 0] < self.shape[0]) & (ij[..., 1] >= 0) & (ij[..., 1] < self.shape[1])
+
+    def solver_grid(self, theta_cells: int, dtype: torch.dtype = torch.float32, device=None) -> Grid:
+        """A :class:`~solvers.grid.Grid` over ``(x, y, θ)`` with one node per cell centre."""
+        h = self.resolution
+        lo = [self.origin[0] + h / 2, self.origin[1] + h / 2, -math.pi]
+        hi = [self.origin[0] + (self.shape[0] - 0.5) * h, self.origin[1] + (self.shape[1] - 0.5) * h, math.pi]
+        return Grid(lo, hi, (*self.shape, theta_cells), periodic_dims=(2,), dtype=dtype, device=device)
+
+
+def iou(a: np.ndarray, b: np.ndarray) -> float | None:
+    """Intersection over union of two boolean maps (``None`` when both are empty)."""
+    union = np.logical_or(a, b).sum()
+    return float(np.logical_and(a, b).sum() / union) if union else None
+
+
+def area_ratio(inferred: np.ndarray, truth: np.ndarray) -> float | None:
+    """``|inferred| / |truth|`` — > 1 over-conservative, < 1 under-conservative (``None`` if truth is empty)."""
+    n = truth.sum()
+    return float(inferred.sum() / n) if n else None
+
+
+def rasterize(footprints: Iterable, spec: MapSpec) -> np.ndarray:
+    """``(W, H)`` bool: cells whose centre lies in any footprint (objects with ``contains(xy)``)."""
+    centers = spec.cell_centers()
+    out = np.zeros(spec.shape, dtype=bool)
+    for fp in footprints:
+        out |= fp.contains(centers)
+    return out

@@ -1,0 +1,204 @@
+"""The MuJoCo simulator: a kinematic unicycle base with an RGB-D camera in a scene, and its ground truth."""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import torch
+
+from safelang.maps import MapSpec, rasterize
+from safelang.sim.mjcf import scene_mjcf
+from safelang.sim.robot import CAMERA_NAME, JOINTS, ROBOT_RADIUS, CameraSpec, camera_spec, world_from_camera
+from safelang.sim.scenes import Scene, load_scene
+
+Disturbance = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass
+class Observation:
+    """One sensor reading.
+
+    ``rgb`` ``(H, W, 3)`` uint8; ``depth`` ``(H, W)`` float32 metres along the optical axis (0 where nothing
+    was hit within the far plane); ``segmentation`` ``(H, W)`` int: the index into :attr:`SimEnv.object_names`
+    (0 = floor, -1 = nothing / the robot itself); ``pose`` ``(3,)`` (x, y, θ); ``intrinsics`` ``(3, 3)``;
+    ``world_from_camera`` ``(4, 4)`` (OpenCV optical frame: x right, y down, z forward); ``t`` [s];
+    ``in_collision``: the robot's disc overlaps a physical obstacle. Images are ``None`` when not rendered.
+    """
+
+    rgb: np.ndarray | None
+    depth: np.ndarray | None
+    segmentation: np.ndarray | None
+    pose: np.ndarray
+    intrinsics: np.ndarray
+    world_from_camera: np.ndarray
+    t: float
+    in_collision: bool
+
+
+@dataclass
+class GroundTruth:
+    """Rasterised failure sets on ``spec``: ``physical`` (walls + furniture — the floor plan and what
+    mapping sees), ``semantic`` (the language constraints' objects) and their ``union`` F*; ``(W, H)`` bool."""
+
+    spec: MapSpec
+    physical: np.ndarray
+    semantic: np.ndarray
+    union: np.ndarray
+
+
+def unicycle_step(pose: np.ndarray, v: float, w: float, d: np.ndarray, dt: float) -> np.ndarray:
+    """Exact integration over ``dt`` of ``ẋ = v cosθ + dx, ẏ = v sinθ + dy, θ̇ = ω`` for constant inputs."""
+    x, y, th = pose
+    if abs(w) > 1e-9:
+        x += v / w * (math.sin(th + w * dt) - math.sin(th))
+        y -= v / w * (math.cos(th + w * dt) - math.cos(th))
+    else:
+        x += v * math.cos(th) * dt
+        y += v * math.sin(th) * dt
+    th = (th + w * dt + math.pi) % (2 * math.pi) - math.pi
+    return np.array([x + d[0] * dt, y + d[1] * dt, th])
+
+
+class SimEnv:
+    """A scene rendered by MuJoCo around a kinematically driven LoCoBot-like base.
+
+    Args:
+        scene: a :class:`~safelang.sim.scenes.Scene` or a shipped scene's name.
+        camera: a camera preset name (``'default'`` 320×240, ``'d435'`` 640×480) or a ``CameraSpec``.
+        dt: control period [s].
+        v_min, v_max, w_max: control bounds; actions are clipped to them.
+        d_max: disturbance bound per axis [m/s].
+        disturbance: ``'none'``, ``'uniform'`` (i.i.d. in the box each step, from the reset seed) or a
+            callable ``pose (3,) -> d (2,)`` (e.g. the worst case from a value function), clipped to the box.
+        pan, tilt: camera head angles [rad] (tilt > 0 looks down).
+        render: render images on every step (``False``: only on :meth:`render`).
+    """
+
+    def __init__(self, scene: Scene | str = "hallway", camera: str | CameraSpec = "default", dt: float = 0.1,
+                 v_min: float = 0.1, v_max: float = 1.0, w_max: float = 1.0, d_max: float = 0.1,
+                 disturbance: str | Disturbance = "none", pan: float = 0.0, tilt: float = 0.45,
+                 render: bool = True) -> None:
+        os.environ.setdefault("MUJOCO_GL", "egl")
+        import mujoco
+
+        self.scene = load_scene(scene) if isinstance(scene, str) else scene
+        self.camera = camera_spec(camera)
+        if not dt > 0 or v_min > v_max or w_max < 0 or d_max < 0:
+            raise ValueError(f"bad stepping parameters dt={dt}, v=[{v_min}, {v_max}], w_max={w_max}, d_max={d_max}")
+        if not (disturbance in ("none", "uniform") or callable(disturbance)):
+            raise ValueError(f"disturbance must be 'none', 'uniform' or a callable, got {disturbance!r}")
+        self.dt, self.v_min, self.v_max, self.w_max, self.d_max = dt, v_min, v_max, w_max, d_max
+        self.disturbance, self.pan, self.tilt, self.render_every_step = disturbance, pan, tilt, render
+        self._mj = mujoco
+        self.model = mujoco.MjModel.from_xml_string(scene_mjcf(self.scene, self.camera))
+        self.data = mujoco.MjData(self.model)
+        self._qpos = [self.model.joint(j).qposadr[0] for j in JOINTS]
+        self.object_names = ["floor"] + [b.name for b in self.scene.objects]
+        self._geom_to_object = np.full(self.model.ngeom + 1, -1, dtype=np.int64)   # last slot: "no geom" (-1)
+        for index, name in enumerate(self.object_names):
+            self._geom_to_object[self.model.geom(name).id] = index
+        self._renderer = None
+        self.pose = np.array(self.scene.start, dtype=np.float64)
+        self.t = 0.0
+        self._rng = np.random.default_rng(0)
+
+    # --- episode -----------------------------------------------------------------------------------------
+    def reset(self, seed: int | None = 0, pose=None) -> Observation:
+        """Back to the scene's start (or ``pose``) at ``t = 0``; ``seed`` seeds the random disturbance."""
+        self._rng = np.random.default_rng(seed)
+        self.pose = np.array(self.scene.start if pose is None else pose, dtype=np.float64)
+        self.t = 0.0
+        return self._observe(self.render_every_step)
+
+    def step(self, action) -> Observation:
+        """Apply ``(v, ω)`` for ``dt`` (clipped to the bounds) under the configured disturbance."""
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.shape != (2,) or not np.isfinite(a).all():
+            raise ValueError(f"an action is a finite (v, omega) pair, got {action!r}")
+        v = float(np.clip(a[0], self.v_min, self.v_max))
+        w = float(np.clip(a[1], -self.w_max, self.w_max))
+        self.pose = unicycle_step(self.pose, v, w, self._disturbance(), self.dt)
+        self.t += self.dt
+        return self._observe(self.render_every_step)
+
+    def _disturbance(self) -> np.ndarray:
+        if self.disturbance == "none" or self.d_max == 0:
+            return np.zeros(2)
+        if self.disturbance == "uniform":
+            d = self._rng.uniform(-self.d_max, self.d_max, size=2)
+        else:
+            d = np.asarray(self.disturbance(self.pose.copy()), dtype=np.float64).reshape(2)
+        return np.clip(d, -self.d_max, self.d_max)
+
+    # --- sensing -----------------------------------------------------------------------------------------
+    def render(self) -> Observation:
+        """An observation with images at the current pose."""
+        return self._observe(True)
+
+    def _observe(self, render: bool) -> Observation:
+        cam = world_from_camera(torch.as_tensor(self.pose), self.pan, self.tilt).numpy()
+        rgb = depth = seg = None
+        if render:
+            rgb, depth, seg = self._render()
+        return Observation(rgb=rgb, depth=depth, segmentation=seg, pose=self.pose.copy(),
+                           intrinsics=self.camera.matrix().numpy(), world_from_camera=cam, t=self.t,
+                           in_collision=self.in_collision(self.pose))
+
+    def _sync(self) -> None:
+        self.data.qpos[self._qpos] = [self.pose[0], self.pose[1], self.pose[2], self.pan, self.tilt]
+        self._mj.mj_forward(self.model, self.data)
+
+    def _render(self):
+        self._sync()
+        if self._renderer is None:
+            self._renderer = self._mj.Renderer(self.model, self.camera.height, self.camera.width)
+        r = self._renderer
+        r.update_scene(self.data, camera=CAMERA_NAME)
+        rgb = r.render().copy()
+        r.enable_depth_rendering()
+        r.update_scene(self.data, camera=CAMERA_NAME)
+        depth = r.render().astype(np.float32)
+        r.disable_depth_rendering()
+        r.enable_segmentation_rendering()
+        r.update_scene(self.data, camera=CAMERA_NAME)
+        ids = r.render()
+        r.disable_segmentation_rendering()
+        depth[(depth >= self.camera.far) | ~np.isfinite(depth)] = 0.0
+        geom = np.where(ids[..., 1] == int(self._mj.mjtObj.mjOBJ_GEOM), ids[..., 0], -1)
+        return rgb, depth, self._geom_to_object[geom]
+
+    def mujoco_camera_pose(self) -> np.ndarray:
+        """MuJoCo's own ``(4, 4)`` pose of the rendering camera, converted to the OpenCV optical frame."""
+        self._sync()
+        cid = self.model.camera(CAMERA_NAME).id
+        pose = np.eye(4)
+        pose[:3, :3] = self.data.cam_xmat[cid].reshape(3, 3) @ np.diag([1.0, -1.0, -1.0])
+        pose[:3, 3] = self.data.cam_xpos[cid]
+        return pose
+
+    # --- ground truth ------------------------------------------------------------------------------------
+    def in_collision(self, pose, radius: float = ROBOT_RADIUS) -> bool:
+        """Exact disc-rectangle test: the robot's disc at ``pose`` overlaps a physical obstacle."""
+        xy = np.asarray(pose, dtype=np.float64)[:2]
+        return any(float(box.distance(xy)) < radius for box in self.scene.physical)
+
+    def ground_truth(self, resolution: float = 0.1) -> GroundTruth:
+        """F* rasterised at ``resolution`` over the room (a cell is in a set when its centre is)."""
+        spec = MapSpec.covering((0.0, 0.0), self.scene.size, resolution)
+        physical = rasterize(self.scene.physical, spec)
+        semantic = rasterize(self.scene.semantic, spec)
+        return GroundTruth(spec, physical, semantic, physical | semantic)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __enter__(self) -> "SimEnv":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
