@@ -1,8 +1,10 @@
-import math
+import os
 import sys
 from pathlib import Path
 
-import numpy as np
+os.environ.setdefault("HF_HUB_OFFLINE", "1")          # tests never reach a model hub
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 import pytest
 import torch
 

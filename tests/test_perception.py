@@ -1,0 +1,210 @@
+"""Constraint inference: language, projection, detectors (tiny OWLv2, semantic grounding), mapping, predictor."""
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from models.detectors.base import Detections
+from models.hub import ModelUnavailableError
+from safelang.maps import MapSpec, area_ratio, iou
+from safelang.perception.language import LanguageConstraints, command_queries
+from safelang.perception.mapping import FloorPlan, OccupancyMapper
+from safelang.perception.predictor import ConstraintPredictor
+from safelang.perception.projection import backproject, box_mask, ground_cells
+
+SPEC = MapSpec((0.0, 0.0), 0.1, (40, 40))       # 4 × 4 m
+
+
+def down_camera(x=2.0, y=2.0, height=1.0, f=100.0, size=(120, 160)):
+    """A camera ``height`` m above (x, y) looking straight down; image rows run along -y, columns along +x."""
+    h, w = size
+    K = np.array([[f, 0, w / 2 - 0.5], [0, f, h / 2 - 0.5], [0, 0, 1.0]])
+    T = np.eye(4)
+    T[:3, :3] = np.array([[1.0, 0, 0], [0, -1.0, 0], [0, 0, -1.0]])      # x right, y down (= -y world), z down
+    T[:3, 3] = (x, y, height)
+    return K, T, np.full(size, height, dtype=np.float32)
+
+
+def test_projection_recovers_a_floor_patch():
+    K, T, depth = down_camera()
+    # the pixels that see the floor square [1.8, 2.3] × [1.9, 2.2]
+    h, w = depth.shape
+    v, u = np.mgrid[0:h, 0:w]
+    wx = 2.0 + (u - K[0, 2]) / K[0, 0]
+    wy = 2.0 - (v - K[1, 2]) / K[1, 1]
+    patch = (wx >= 1.8) & (wx < 2.3) & (wy >= 1.9) & (wy < 2.2)
+    points = backproject(depth, K, T, patch)
+    np.testing.assert_allclose(points[:, 2].numpy(), 0.0, atol=1e-5)
+    cells = ground_cells(points, SPEC)
+    expected = np.zeros(SPEC.shape, bool)
+    expected[18:23, 19:22] = True
+    assert np.array_equal(cells, expected)
+
+
+def test_points_beyond_tau_dist_and_invalid_depth_are_dropped():
+    K, T, depth = down_camera()
+    depth[:, :40] = np.nan
+    depth[:, 40:60] = 0.0
+    depth[:5] = np.inf
+    points = backproject(depth, K, T)
+    assert len(points) == (depth.shape[0] - 5) * (depth.shape[1] - 60)
+    assert torch.isfinite(points).all()
+    assert not ((points[:, :2] - torch.tensor([2.0, 2.0])).norm(dim=-1) < 1e-6).all()
+    near = ground_cells(points, SPEC, robot_xy=(2.0, 2.0), max_distance=0.3)
+    centres = SPEC.cell_centers()
+    assert near.any() and (np.hypot(*(centres[near] - 2.0).T) <= 0.3 + 0.071).all()
+    # no cell at the world origin or under the camera from invalid pixels: only where depth was valid
+    everything = ground_cells(points, SPEC)
+    assert not everything[0, 0]
+    assert not everything[:14].any()             # columns that had NaN / 0 depth see x < 1.4 m
+
+
+def test_box_mask_is_inclusive_and_clamped():
+    m = box_mask(torch.tensor([2.0, 1.0, 4.0, 3.0]), 5, 6)
+    assert m.sum() == 9 and m[1, 2] and m[3, 4] and not m[0, 2]
+    assert box_mask(torch.tensor([-5.0, -5.0, 100.0, 100.0]), 5, 6).all()
+
+
+def test_language_commands():
+    assert command_queries("Avoid the dog toys and the laundry") == ["dog toys", "laundry"]
+    assert command_queries("Don't drive over the rug") == ["rug"]
+    assert command_queries("Avoid the floormat and weights") == ["floormat and weights"]
+    assert command_queries("Stay away from the area surrounded by caution tape") == ["area surrounded by caution tape"]
+    lang = LanguageConstraints()
+    assert lang.add("   ") == [] and lang.commands == []
+    assert lang.add("Avoid it") == [] and "names nothing" in lang.messages[-1]
+    assert lang.add("Avoid the rug", t=1.0) == ["rug"]
+    assert lang.add("don't drive over the rug.", t=2.0) == []               # nothing new
+    assert lang.queries == ["rug"] and "Avoid the rug" in lang.prompt and len(lang.commands) == 3
+
+
+@pytest.fixture(scope="module")
+def tiny_owlv2(tmp_path_factory):
+    from tiny_models import build_tiny_owlv2
+
+    return build_tiny_owlv2(tmp_path_factory.mktemp("owlv2"))
+
+
+def test_tiny_owlv2_loads_from_a_folder_and_detects(tiny_owlv2):
+    from models.detectors.owlv2 import OWLv2Detector
+
+    det = OWLv2Detector(tiny_owlv2, score_threshold=0.0)
+    rgb = np.random.default_rng(0).integers(0, 255, (120, 200, 3), dtype=np.uint8)
+    out = det.detect(rgb, ["rug", "caution tape"])
+    assert len(out) > 0 and out.boxes.shape == (len(out), 4)
+    assert (out.boxes[:, 0] <= out.boxes[:, 2]).all() and (out.boxes[:, 1] <= out.boxes[:, 3]).all()
+    assert (out.boxes >= 0).all() and (out.boxes[:, 0::2] <= 199).all() and (out.boxes[:, 1::2] <= 119).all()
+    assert ((out.scores >= 0) & (out.scores <= 1)).all()
+    assert set(out.query_index.tolist()) <= {0, 1} and out.labels[0] in ("rug", "caution tape")
+    assert len(det.detect(rgb, [])) == 0
+    with pytest.raises(ValueError, match="uint8"):
+        det.detect(rgb.astype(np.float32), ["rug"])
+
+
+def test_unavailable_hub_model_fails_fast_with_instructions(monkeypatch):
+    from models.detectors.owlv2 import OWLv2Detector
+
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    with pytest.raises(ModelUnavailableError, match="save_pretrained"):
+        OWLv2Detector("google/owlv2-not-a-cached-model")
+    with pytest.raises(ModelUnavailableError, match="config.json"):
+        OWLv2Detector(".")
+
+
+@pytest.fixture(scope="module")
+def semantic_detector():
+    from models.detectors.semantic import SemanticDetector
+
+    return SemanticDetector()
+
+
+def scene_objects():
+    from safelang.sim import available_scenes, load_scene
+
+    objects = {}
+    for name in available_scenes():
+        for box in load_scene(name).objects:
+            objects.setdefault(box.label, box.description)
+    return list(objects.items())
+
+
+@pytest.mark.parametrize("query,expected", [("expensive rug", {"rug"}), ("floormat and weights", {"floor mat", "weights"}),
+                                            ("area surrounded by caution tape", {"caution tape", "taped-off area"}),
+                                            ("dog toys", {"dog toys"}), ("laundry", {"laundry"}),
+                                            ("coffee spill", {"coffee spill"})])
+def test_grounding_ranks_the_intended_objects_first(semantic_detector, query, expected):
+    objects = scene_objects()
+    scores = semantic_detector.scores([query], objects)[0]
+    ranked = [objects[i][0] for i in scores.argsort(descending=True).tolist()]
+    assert set(ranked[:len(expected)]) == expected, ranked[:4]
+    if query == "area surrounded by caution tape":
+        assert ranked.index("caution tape") < len(expected)
+
+
+def drive_hallway(region, semantic_detector):
+    from safelang.sim import SimEnv
+
+    with SimEnv("hallway") as env:
+        truth = env.ground_truth(0.1)
+        predictor = ConstraintPredictor(semantic_detector, truth.spec, FloorPlan(truth.physical, truth.spec),
+                                        region=region, tau_dist=3.0)
+        predictor.command("Don't drive over the rug")
+        objects = [("floor", "")] + [(b.label, b.description) for b in env.scene.objects]
+        obs = env.reset(0)
+        for k in range(50):                       # along the hallway's lower side, past the rug
+            obs = env.step((0.5, 0.25 * math.sin(k / 6.0)))
+            update = predictor.observe(obs, segmentation=obs.segmentation, objects=objects)
+    return update, truth
+
+
+def test_hallway_rug_is_inferred_by_driving_past_it(semantic_detector):
+    mask_update, truth = drive_hallway("mask", semantic_detector)
+    box_update, _ = drive_hallway("box", semantic_detector)
+    assert iou(mask_update.semantic, truth.semantic) >= 0.5
+    assert area_ratio(box_update.semantic, truth.semantic) >= area_ratio(mask_update.semantic, truth.semantic)
+    assert np.array_equal(mask_update.failure, mask_update.semantic | truth.physical)
+    assert mask_update.detections is not None and "rug" in mask_update.detections.labels
+
+
+def test_occupancy_mapping_sees_furniture_not_the_rug():
+    from safelang.sim import SimEnv
+
+    with SimEnv("hallway") as env:
+        truth = env.ground_truth(0.1)
+        mapper = OccupancyMapper(truth.spec)
+        for pose in [(1.0, 2.0, 0.0), (1.0, 2.0, 1.2), (1.0, 2.0, -1.2), (4.5, 1.0, 0.3), (6.5, 2.5, -0.2)]:
+            mapper.update(env.reset(0, pose=pose))
+    occ = mapper.occupied
+    assert not (occ & truth.semantic).any(), "the flat rug must not look like an obstacle"
+    seen = mapper.log_odds.numpy() != 0
+    agree = (occ == truth.physical)[seen].mean()
+    assert agree > 0.9
+    assert (occ & truth.physical).sum() > 20
+
+
+def test_detector_failure_keeps_the_previous_layer(caplog):
+    class Broken:
+        def detect(self, rgb, queries, **extra):
+            raise RuntimeError("GPU fell off")
+
+    K, T, depth = down_camera()
+    obs = type("Obs", (), dict(rgb=np.zeros((*depth.shape, 3), np.uint8), depth=depth, intrinsics=K,
+                              world_from_camera=T, pose=np.array([2.0, 2.0, 0.0])))()
+    plan = np.zeros(SPEC.shape, bool)
+    plan[0] = True
+    predictor = ConstraintPredictor(Broken(), SPEC, FloorPlan(plan, SPEC))
+    predictor.command("Avoid the rug")
+    update = predictor.observe(obs)
+    assert "detector failed" in caplog.text
+    assert np.array_equal(update.failure, plan) and update.changed is None
+    # a working detector with a box marks cells and reports the changed box
+    class OneBox:
+        def detect(self, rgb, queries, **extra):
+            return Detections(torch.tensor([[70.0, 50.0, 89.0, 69.0]]), torch.tensor([0.9]), torch.tensor([0]))
+
+    predictor.detector = OneBox()
+    update = predictor.observe(obs)
+    assert update.semantic.sum() > 0 and update.changed is not None
+    i0, i1, j0, j1 = update.changed
+    assert update.semantic[i0:i1, j0:j1].sum() == update.semantic.sum()
