@@ -139,7 +139,7 @@ class Grid:
                 weight = weight * (frac[d] if bit else 1.0 - frac[d])
             out = out + weight.reshape(-1, *([1] * len(extra))) * table[flat_index]
         out = torch.where(inside.reshape(-1, *([1] * len(extra))), out, torch.full_like(out, outside))
-        return out.reshape(*batch, *extra)
+        return out.reshape(tuple(batch) + tuple(extra))
 
 
 def signed_distance(occupied: np.ndarray | Tensor, grid: Grid, robot_radius: float = 0.0,

@@ -1,8 +1,6 @@
-# Grid HJI backend: keyword arguments of solvers.hji.HJISolver plus the grid it solves on.
-# Defaults follow the paper's set-up (0.1 m map cells) with the solver issue's numerics.
+# Grid HJI backend: the node grid has one node per map cell; settings are solvers.hji.HJISolver's.
 backend: grid
-grid:
-  theta_cells: 40          # heading nodes over [-pi, pi)
+theta_cells: 36
 settings:
   scheme: weno3            # upwind1 | eno2 | weno3 | weno5
   time_order: 3            # TVD-RK order

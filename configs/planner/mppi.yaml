@@ -1,7 +1,6 @@
 # Nominal planner: keyword arguments of solvers.mppi.MPPI and the cost terms of solvers.costs.build_cost.
 num_samples: 1024
 horizon: 30
-dt: 0.1
 noise_sigma: [0.5, 0.8]     # std of (v, omega) samples
 noise_mu: null              # e.g. [0.3, 0.0]: a forward bias explores faster but drifts at the goal
 temperature: 1.0
@@ -9,4 +8,4 @@ control_cost: 0.015         # gamma of the u^T Sigma^-1 eps term (Nav2's default
 smoothing: null             # odd Savitzky-Golay window, e.g. 5
 cost:
   goal: {weight: 1.0}           # the paper's cost to goal
-  collision: {weight: 1.0e4}    # high penalty inside mapped obstacles, zero outside
+  collision: {weight: 1.0e4}    # high penalty inside mapped obstacles (inflated by the robot radius)

@@ -1,0 +1,22 @@
+# @package _global_
+# What the simulated experiments share (the paper's simulation set-up).
+robot: {v_min: 0.1, v_max: 1.0, w_max: 1.0, d_max: 0.1, radius: 0.18}
+sim:
+  dt: 0.1                    # 10 Hz control
+  camera: default            # 320x240
+  tilt: 0.45                 # camera pitch, rad (down)
+  disturbance: none          # none | uniform | adversarial
+  max_time: 40.0
+  goal_tolerance: 0.3
+  stop_on_collision: true
+map: {resolution: 0.1}
+perception:
+  period: 0.5                # s between detector requests
+  region: mask               # mask (ours, tighter) | box (the paper)
+  tau_dist: 3.0              # m: only project pixels this close to the robot
+  mapping: floor_plan        # floor_plan (the SLAM prior) | depth (occupancy from depth)
+filter: {level: 0.1, mode: switch}   # mode: switch (the paper) | closest (smoother)
+latency:
+  clock: fixed               # fixed (reproducible) | measured | realtime
+  detector: 0.3              # s until a detection is visible (fixed clock)
+  brt: 1.5                   # s until a value update is visible (fixed clock)

@@ -1,0 +1,23 @@
+# safelang's top-level config: `python -m safelang.run config=NAME method=NAME brt=grid ...`
+defaults:
+  - config: sim_hallway      # the experiment: sim_hallway | sim_home_gym | household | hardware
+  - method: safe_lang        # plan_slam | plan_lang | safe_slam | safe_lang
+  - brt: grid                # the value-function backend
+  - detector: semantic       # semantic (simulation) | owlv2
+  - planner: mppi
+  - _self_
+
+seed: 0
+output:
+  tensorboard: true
+  profile: false             # torch.profiler trace into the run folder (TensorBoard's profiler tab)
+  progress: true
+
+hydra:
+  run:
+    dir: runs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${scene}_${method.name}_s${seed}
+  sweep:
+    dir: runs/multirun/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${scene}_${method.name}_s${seed}
+  job:
+    chdir: false

@@ -1,0 +1,66 @@
+"""The main job: ``python -m safelang.run [config=NAME] [method=NAME] [key=value ...]`` (Hydra).
+
+With no arguments it runs the default simulation (``config=sim_hallway``) with the full method
+(``method=safe_lang``). Each run writes ``results.json``, ``trajectory.csv``, ``plot.png``,
+``config.yaml`` and TensorBoard events into its folder (``hydra.run.dir=...`` to choose it; ``-m`` sweeps,
+e.g. ``-m method=plan_slam,plan_lang,safe_slam,safe_lang seed=0,1,2``).
+"""
+from __future__ import annotations
+
+import logging
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import hydra  # noqa: E402
+from omegaconf import DictConfig, OmegaConf  # noqa: E402
+
+from safelang.config import ConfigError, validate  # noqa: E402
+
+CONFIG_DIR = str(Path(__file__).resolve().parents[1] / "configs")
+log = logging.getLogger("safelang")
+
+
+def run(cfg: dict, out_dir: str | Path) -> dict:
+    """Validate ``cfg`` (a plain nested dict), run one episode into ``out_dir`` and return its results."""
+    import torch
+
+    from safelang.runtime.loop import Episode
+
+    validate(cfg)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(cfg)))
+    torch.manual_seed(int(cfg["seed"]))
+    episode = Episode(cfg, out)
+    progress = bool(cfg["output"].get("progress", False)) and sys.stderr.isatty()
+    if cfg["output"].get("profile"):
+        from torch.profiler import ProfilerActivity, profile, tensorboard_trace_handler
+
+        activities = [ProfilerActivity.CPU] + ([ProfilerActivity.CUDA] if torch.cuda.is_available() else [])
+        with profile(activities=activities, on_trace_ready=tensorboard_trace_handler(str(out))):
+            return episode.run(progress)
+    return episode.run(progress)
+
+
+@hydra.main(config_path=CONFIG_DIR, config_name="main", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    from hydra.core.hydra_config import HydraConfig
+
+    plain = OmegaConf.to_container(cfg, resolve=True)
+    out = HydraConfig.get().runtime.output_dir
+    try:
+        results = run(plain, out)
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        raise SystemExit(2) from None
+    filt = results["filter_active_frac"]
+    print(f"{results['scene']} / {results['method']} (seed {results['seed']}): reached_goal={results['reached_goal']} "
+          f"abides={results['abides']} collided={results['collided']} cost_to_goal={results['cost_to_goal']:.2f} "
+          f"filter_active={'n/a' if filt is None else f'{100 * filt:.1f}%'} -> {out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,220 @@
+"""One closed-loop episode (DESIGN.md, "The loop"): sense → constraint predictor (worker) → value update
+(worker) → MPPI → safety filter → act, with every output written as it happens."""
+from __future__ import annotations
+
+import contextlib
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from safelang import experiments as ex
+from safelang.maps import area_ratio, iou
+from safelang.metrics import summarize
+from safelang.runtime.workers import Worker
+from safelang.telemetry import RunWriter, map_image, plot_run
+
+log = logging.getLogger(__name__)
+
+
+def _progress(total: int, enabled: bool):
+    if not enabled:
+        return contextlib.nullcontext(None)
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return contextlib.nullcontext(None)
+    return tqdm(total=total, unit="step", leave=False)
+
+
+class Episode:
+    """Runs one episode of ``cfg`` (a nested mapping; see ``configs/``) and writes into ``out_dir``."""
+
+    def __init__(self, cfg, out_dir: str | Path) -> None:
+        self.cfg, self.out = cfg, Path(out_dir)
+        self.method = ex.method(cfg["method"]["name"])
+        self.env = ex.make_env(cfg)
+        self.truth = self.env.ground_truth(cfg["map"]["resolution"])
+        self.spec = self.truth.spec
+        self.radius = ex.robot_radius(cfg)
+        self.predictor = ex.make_predictor(cfg, self.env, self.spec, self.method)
+        self.failure = self.predictor.failure.copy()                       # the latest *completed* F̂
+        self.planner = ex.make_planner(cfg, self.spec, self.env.scene.goal, self.failure)
+        self.backend = ex.make_backend(cfg, self.spec) if self.method.filtered or cfg["sim"]["disturbance"] == "adversarial" else None
+        self.filter = ex.make_filter(cfg, self.backend) if self.method.filtered else None
+        lat = cfg["latency"]
+        self.detector_worker = Worker("detector", lat["clock"], lat["detector"])
+        self.brt_worker = Worker("brt", lat["clock"], lat["brt"])
+        self.objects = [("floor", "")] + [(b.label, b.description) for b in self.env.scene.objects]
+        self.commands = sorted(((float(c["t"]), str(c["text"])) for c in cfg.get("commands") or []), key=lambda c: c[0])
+        self.brt_pending = False
+        self.log = {"brt_update_s": [], "detector_s": [], "errors": []}
+
+    # --- the slow parts --------------------------------------------------------------------------------
+    def _margin(self, failure: np.ndarray) -> torch.Tensor:
+        from solvers.grid import signed_distance
+
+        return signed_distance(failure, self.backend.grid, robot_radius=self.radius)
+
+    def initial_value(self) -> None:
+        """The offline BRT of the initial failure set (the paper's S^{†,0}), before t = 0."""
+        if self.backend is not None:
+            report = self.backend.update(self._margin(self.failure))
+            self.log["brt_update_s"].append(report.seconds)
+
+    def _request_brt(self, t: float) -> None:
+        if self.backend is None:
+            return
+        if self.brt_worker.busy:
+            self.brt_pending = True
+            return
+        self.brt_pending = False
+        self.brt_worker.submit(t, self.backend.compute, self._margin(self.failure))
+
+    def _poll_workers(self, t: float, step: int, writer: RunWriter) -> None:
+        done = self.detector_worker.poll(t)
+        if done is not None:
+            if done.error is not None:
+                log.error("detector update failed at t=%.1f: %s", t, done.error)
+                self.log["errors"].append(f"detector t={t:.1f}: {done.error}")
+            else:
+                update = done.value
+                if update.detector_s is not None:
+                    self.log["detector_s"].append(update.detector_s)
+                    writer.scalar("update/detector_s", update.detector_s, step)
+                if update.changed is not None:
+                    changed = int((update.failure != self.failure).sum())
+                    self.failure = update.failure.copy()
+                    writer.scalar("update/changed_cells", changed, step)
+                    writer.image("map/failure_set", map_image(self.spec, [(self.failure, (60, 60, 220))]), step)
+                    if self.method.language:
+                        ex.set_planner_map(self.planner, self.failure, self.spec, self.radius)
+                    if self.method.filtered and self.method.language:
+                        self._request_brt(t)
+        done = self.brt_worker.poll(t)
+        if done is not None:
+            try:
+                if done.error is not None:
+                    raise done.error
+                self.backend.publish(done.value)
+                self.log["brt_update_s"].append(done.seconds)
+                writer.scalar("update/brt_s", done.seconds, step)
+                writer.scalar("update/brt_iterations", done.value.iterations, step)
+                writer.image("map/brt_slice", self._brt_image(), step)
+            except Exception as e:          # keep the last valid value function, keep going
+                log.error("value update failed at t=%.1f (%s); keeping the previous value function", t, e)
+                self.log["errors"].append(f"brt t={t:.1f}: {e}")
+            if self.brt_pending:
+                self._request_brt(t)
+
+    def _perceive(self, t: float) -> None:
+        if self.detector_worker.busy:
+            return
+        obs = self.env.render()
+        self.detector_worker.submit(t, self.predictor.observe, obs, segmentation=obs.segmentation, objects=self.objects)
+
+    def _brt_slice(self, theta: float) -> np.ndarray | None:
+        if self.backend is None or not self.backend.ready:
+            return None
+        k = int(round((theta + np.pi) / (2 * np.pi) * self.backend.grid.shape[2])) % self.backend.grid.shape[2]
+        return (self.backend.result.values[..., k] <= 0).numpy()
+
+    def _brt_image(self):
+        s = self._brt_slice(float(self.env.pose[2]))
+        return map_image(self.spec, [(s, (240, 160, 90)), (self.truth.physical, (80, 80, 80))])
+
+    # --- the loop ----------------------------------------------------------------------------------------
+    def run(self, progress: bool = False) -> dict:
+        cfg, env = self.cfg, self.env
+        writer = RunWriter(self.out, tensorboard=cfg["output"]["tensorboard"])
+        rows, reached, t_goal, status = [], False, None, "complete"
+        results = {}
+        sim = cfg["sim"]
+        max_steps = int(round(sim["max_time"] / sim["dt"]))
+        perceive_every = max(1, int(round(cfg["perception"]["period"] / sim["dt"])))
+        given = 0
+        try:
+            obs = env.reset(cfg["seed"])
+            self.initial_value()
+            with _progress(max_steps, progress) as bar:
+                for step in range(max_steps):
+                    t = env.t
+                    while given < len(self.commands) and self.commands[given][0] <= t + 1e-9:
+                        self.predictor.command(self.commands[given][1], t)
+                        given += 1
+                    self._poll_workers(t, step, writer)
+                    if self.method.language and step % perceive_every == 0:
+                        self._perceive(t)
+                    state = torch.tensor(env.pose, dtype=torch.float32)
+                    start = time.perf_counter()
+                    a_nom = self.planner.command(state)
+                    filter_start = time.perf_counter()
+                    if self.filter is not None:
+                        decision = self.filter(state, a_nom)
+                        action, active, value = decision.action, bool(decision.active), float(decision.value)
+                    else:
+                        action, active = a_nom, False
+                        value = float(self.backend.value(state)) if self.backend is not None else float("nan")
+                    end = time.perf_counter()
+                    if sim["disturbance"] == "adversarial" and self.backend is not None:
+                        env.disturbance = lambda pose: self.backend.worst_disturbance(
+                            torch.tensor(pose, dtype=torch.float32)).numpy()
+                    row = {"t": t, "x": float(env.pose[0]), "y": float(env.pose[1]), "theta": float(env.pose[2]),
+                           "v_nom": float(a_nom[0]), "w_nom": float(a_nom[1]), "v": float(action[0]),
+                           "w": float(action[1]), "V": value, "filter_active": active,
+                           "plan_time_s": end - start, "filter_time_s": end - filter_start,
+                           "speed": float(action[0]), "in_collision": bool(obs.in_collision),
+                           "in_semantic": self._in_semantic(env.pose)}
+                    rows.append(row)
+                    writer.step(step, row)
+                    obs = env.step(action.numpy())
+                    if bar is not None:
+                        bar.update(1)
+                    if np.linalg.norm(env.pose[:2] - np.asarray(env.scene.goal)) <= sim["goal_tolerance"]:
+                        reached, t_goal = True, env.t
+                        break
+                    if obs.in_collision and sim["stop_on_collision"]:
+                        rows[-1]["in_collision"] = True
+                        break
+        except KeyboardInterrupt:
+            status = "interrupted"
+            raise
+        except Exception as e:
+            status = f"failed: {type(e).__name__}: {e}"
+            raise
+        finally:
+            results = self._results(rows, reached, t_goal, status)
+            writer.results(results)
+            writer.close()
+            self._plot(rows)
+            self.detector_worker.close()
+            self.brt_worker.close()
+            env.close()
+        return results
+
+    def _in_semantic(self, pose) -> bool:
+        xy = np.asarray(pose[:2], dtype=np.float64)
+        return any(float(b.distance(xy)) < self.radius for b in self.env.scene.semantic)
+
+    def _results(self, rows, reached, t_goal, status) -> dict:
+        semantic = self.failure & ~self.predictor.physical_source.occupied
+        lang = self.method.language
+        out = {"method": self.method.name, "scene": self.env.scene.name, "seed": int(self.cfg["seed"]),
+               "commands": [{"t": t, "text": text} for t, text in self.commands], "status": status,
+               "complete": status == "complete", "steps": len(rows)}
+        out.update(summarize(rows, self.env.scene.goal, reached, t_goal, self.method.filtered))
+        out.update({"brt_update_s": self.log["brt_update_s"], "detector_s": self.log["detector_s"],
+                    "iou": iou(semantic, self.truth.semantic) if lang else None,
+                    "area_ratio": area_ratio(semantic, self.truth.semantic) if lang else None,
+                    "errors": self.log["errors"]})
+        return out
+
+    def _plot(self, rows) -> None:
+        traj = np.array([[r["x"], r["y"]] for r in rows]) if rows else np.zeros((0, 2))
+        active = np.array([r["filter_active"] for r in rows], dtype=bool)
+        theta = rows[-1]["theta"] if rows else 0.0
+        plot_run(self.out / "plot.png", self.spec, self.truth.physical, self.truth.semantic, self.failure,
+                 self._brt_slice(theta), traj, active, self.env.scene.goal,
+                 f"{self.env.scene.name} / {self.method.name}")

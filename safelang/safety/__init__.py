@@ -1,0 +1,1 @@
+"""Safety: value-function backends (grid HJI, neural) and the least-restrictive safety filter."""
