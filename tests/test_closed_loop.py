@@ -1,0 +1,202 @@
+"""End-to-end episodes (small grids), worst-case safety rollouts, fault handling, CLI and outputs."""
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from safelang.run import CONFIG_DIR, run
+
+FAST = ["map.resolution=0.1", "brt.theta_cells=24", "planner.num_samples=512", "output.tensorboard=false",
+        "output.progress=false"]
+
+
+def compose(*overrides):
+    from hydra import compose as hydra_compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
+        cfg = hydra_compose("main", overrides=[*FAST, *overrides])
+    return OmegaConf.to_container(cfg, resolve=True)
+
+
+@pytest.fixture(scope="module")
+def hallway_safe_lang(tmp_path_factory):
+    out = tmp_path_factory.mktemp("hallway_safe_lang")
+    return run(compose("config=sim_hallway", "method=safe_lang"), out), out
+
+
+@pytest.mark.parametrize("scene", ["sim_hallway", "sim_home_gym"])
+def test_safe_lang_reaches_the_goal_and_abides(scene, hallway_safe_lang, tmp_path):
+    results = hallway_safe_lang[0] if scene == "sim_hallway" else run(compose(f"config={scene}"), tmp_path)
+    assert results["complete"] and results["reached_goal"], results
+    assert results["abides"] and not results["collided"]
+    assert 0 < results["filter_active_frac"] < 1
+    assert results["iou"] > 0.3 and len(results["brt_update_s"]) >= 2
+
+
+def test_plan_slam_drives_over_the_semantic_constraint(tmp_path):
+    results = run(compose("config=sim_hallway", "method=plan_slam"), tmp_path)
+    assert not results["abides"] and not results["collided"]
+    assert results["filter_active_frac"] is None and results["iou"] is None
+
+
+def test_a_late_command_is_still_respected(tmp_path):
+    results = run(compose("config=sim_hallway", "commands=[{t: 1.0, text: 'Avoid the rug'}]"), tmp_path)
+    assert results["reached_goal"] and results["abides"]
+    assert results["commands"] == [{"t": 1.0, "text": "Avoid the rug"}]
+
+
+def test_same_seed_same_results_under_the_fixed_clock(hallway_safe_lang, tmp_path):
+    first, out = hallway_safe_lang
+    again = run(compose("config=sim_hallway", "method=safe_lang"), tmp_path)
+    strip = lambda r: {k: v for k, v in r.items() if k not in ("plan_time_s", "brt_update_s", "detector_s")}
+    assert strip(again) == strip(first)
+    assert (tmp_path / "trajectory.csv").read_text() == (out / "trajectory.csv").read_text()
+
+
+def test_run_folder_holds_every_output(hallway_safe_lang):
+    results, out = hallway_safe_lang
+    import cv2
+
+    assert json.loads((out / "results.json").read_text()) == json.loads(json.dumps(results))
+    header = (out / "trajectory.csv").read_text().splitlines()[0]
+    assert header == "t,x,y,theta,v_nom,w_nom,v,w,V,filter_active"
+    assert cv2.imread(str(out / "plot.png")) is not None
+    assert "scene: hallway" in (out / "config.yaml").read_text()
+
+
+def test_tensorboard_events_are_real(tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    run(compose("config=sim_hallway", "method=safe_slam", "output.tensorboard=true", "sim.max_time=3.0"), tmp_path)
+    acc = EventAccumulator(str(tmp_path))
+    acc.Reload()
+    assert {"step/plan_time_s", "step/V", "step/filter_active"} <= set(acc.Tags()["scalars"])
+    assert len(acc.Scalars("step/plan_time_s")) == 30
+
+
+def test_worst_case_disturbance_never_breaks_the_filter():
+    """50 rollouts from random safe states, a nominal policy driving straight at obstacles, and the
+    disturbance the value function fears most: the filtered robot never enters the failure set."""
+    from safelang import experiments as ex
+    from safelang.maps import MapSpec
+    from safelang.safety.filter import SafetyFilter
+    from safelang.sim.env import unicycle_step
+    from safelang.sim import load_scene
+    from safelang.maps import rasterize
+
+    cfg = compose("config=sim_home_gym")
+    scene = load_scene("home_gym")
+    spec = MapSpec.covering((0, 0), scene.size, 0.1)
+    backend = ex.make_backend(cfg, spec)
+    failure = rasterize(scene.physical + scene.semantic, spec)
+    from solvers.grid import signed_distance
+    backend.update(signed_distance(failure, backend.grid, robot_radius=0.18))
+    filt = SafetyFilter(backend, backend.dynamics, level=0.1)
+    boxes = scene.physical + scene.semantic
+    rng = np.random.default_rng(0)
+    starts = []
+    while len(starts) < 50:
+        s = rng.uniform([0.3, 0.3, -math.pi], [scene.size[0] - 0.3, scene.size[1] - 0.3, math.pi])
+        if float(backend.value(torch.tensor(s, dtype=torch.float32))) > 0.15:
+            starts.append(s)
+    worst_clearance = float("inf")
+    for s in starts:
+        pose = s.copy()
+        for _ in range(80):
+            nominal = torch.tensor([1.0, 0.0])                  # full speed ahead, into whatever is there
+            state = torch.tensor(pose, dtype=torch.float32)
+            action = filt(state, nominal).action.numpy()
+            d = backend.worst_disturbance(state).numpy()
+            pose = unicycle_step(pose, float(action[0]), float(action[1]), d, 0.05)
+            worst_clearance = min(worst_clearance, min(float(b.distance(pose[:2])) for b in boxes) - 0.18)
+    assert worst_clearance > 0, worst_clearance
+
+
+def test_failed_or_nan_value_updates_keep_the_last_valid_one(tmp_path, monkeypatch, caplog):
+    from safelang.safety.backends import GridBackend
+
+    calls = {"n": 0}
+    original = GridBackend.compute
+
+    def flaky(self, margin):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise RuntimeError("solver crashed")
+        result = original(self, margin)
+        if calls["n"] == 3:
+            result.values = result.values.clone()
+            result.values[0, 0, 0] = float("nan")
+        return result
+
+    monkeypatch.setattr(GridBackend, "compute", flaky)
+    results = run(compose("config=sim_hallway", "method=safe_lang"), tmp_path)
+    assert calls["n"] >= 3
+    assert any("solver crashed" in e for e in results["errors"])
+    assert any("NaN" in e for e in results["errors"])
+    assert results["complete"] and results["abides"]
+
+
+def test_detector_exceptions_are_logged_and_the_episode_goes_on(tmp_path, monkeypatch, caplog):
+    from models.detectors.semantic import SemanticDetector
+
+    def broken(self, *a, **k):
+        raise RuntimeError("camera driver hiccup")
+
+    monkeypatch.setattr(SemanticDetector, "detect", broken)
+    results = run(compose("config=sim_hallway", "method=safe_lang", "sim.max_time=3.0"), tmp_path)
+    assert results["complete"] and results["steps"] == 30
+    assert "detector failed" in caplog.text
+
+
+def test_an_interrupted_run_leaves_partial_results(tmp_path, monkeypatch):
+    from safelang.sim.env import SimEnv
+
+    real_step, count = SimEnv.step, {"n": 0}
+
+    def step(self, action):
+        count["n"] += 1
+        if count["n"] == 25:
+            raise KeyboardInterrupt
+        return real_step(self, action)
+
+    monkeypatch.setattr(SimEnv, "step", step)
+    with pytest.raises(KeyboardInterrupt):
+        run(compose("config=sim_hallway", "method=plan_slam"), tmp_path)
+    partial = json.loads((tmp_path / "results.json").read_text())
+    assert partial["status"] == "interrupted" and not partial["complete"] and partial["steps"] == 25
+    assert len((tmp_path / "trajectory.csv").read_text().splitlines()) == 26
+
+
+def test_filter_fails_closed_without_a_value_function():
+    from safelang.safety.backends import GridBackend
+    from safelang.safety.filter import SafetyFilter
+    from solvers.dynamics import Unicycle3D
+    from solvers.grid import Grid
+
+    dyn = Unicycle3D(0.0, 0.5, 1.0, 0.1)
+    backend = GridBackend(dyn, Grid([0, 0, -math.pi], [1, 1, math.pi], (5, 5, 4)))
+    decision = SafetyFilter(backend, dyn)(torch.tensor([0.5, 0.5, 0.0]), torch.tensor([0.5, 0.3]))
+    assert decision.active and torch.equal(decision.action, torch.tensor([0.0, 0.0]))
+    backend.update(torch.ones(5, 5))
+    off_grid = SafetyFilter(backend, dyn)(torch.tensor([3.0, 0.5, 0.0]), torch.tensor([0.5, 0.3]))
+    assert off_grid.active and torch.isneginf(off_grid.value)
+    inside = SafetyFilter(backend, dyn, level=0.1)(torch.tensor([0.5, 0.5, 0.0]), torch.tensor([0.5, 0.3]))
+    assert not inside.active and torch.equal(inside.action, torch.tensor([0.5, 0.3]))
+
+
+def test_bad_overrides_get_one_line_errors():
+    from safelang.config import ConfigError, validate
+
+    cfg = compose()
+    cfg["perception"]["region"] = "blob"
+    with pytest.raises(ConfigError, match=r"perception.region='blob': choose from box, mask"):
+        validate(cfg)
+    proc = subprocess.run([sys.executable, "-m", "safelang.run", "filter.mode=gentle", "output.tensorboard=false"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "error: filter.mode='gentle': choose from closest, switch" in proc.stderr
