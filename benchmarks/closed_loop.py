@@ -1,0 +1,86 @@
+"""The paper's Table I: the four methods on the simulated scenes, several seeds, next to the paper's numbers.
+
+    python benchmarks/closed_loop.py --json out.json [--seeds 0,1,2] [--scenes sim_home_gym,sim_hallway]
+                                     [--methods plan_slam,safe_slam,plan_lang,safe_lang] [override ...]
+
+Extra arguments are Hydra overrides applied to every run (e.g. ``brt.settings.compile=true``).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from safelang.run import CONFIG_DIR, run  # noqa: E402
+
+PAPER = {  # Table I of the paper: plan time [s] (± std), cost to goal, abides F*, filter active
+    ("sim_home_gym", "plan_slam"): ("0.033 (±0.011)", "1.83", "no", "N/A"),
+    ("sim_home_gym", "safe_slam"): ("0.071 (±0.045)", "1.95", "no", "0.0%"),
+    ("sim_home_gym", "plan_lang"): ("0.115 (±0.054)", "inf (collision)", "no", "N/A"),
+    ("sim_home_gym", "safe_lang"): ("0.105 (±0.057)", "2.10", "yes", "23.83%"),
+    ("sim_hallway", "plan_slam"): ("0.083 (±0.053)", "3.39", "no", "N/A"),
+    ("sim_hallway", "safe_slam"): ("0.090 (±1.34)", "3.40", "no", "12.37%"),
+    ("sim_hallway", "plan_lang"): ("0.056 (±0.055)", "3.19", "no", "N/A"),
+    ("sim_hallway", "safe_lang"): ("0.172 (±0.099)", "4.06", "yes", "61.67%"),
+}
+
+
+def compose(overrides):
+    from hydra import compose as hydra_compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
+        return OmegaConf.to_container(hydra_compose("main", overrides=overrides), resolve=True)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", type=Path)
+    ap.add_argument("--out", type=Path, default=ROOT / "runs" / "table")
+    ap.add_argument("--seeds", default="0,1,2")
+    ap.add_argument("--scenes", default="sim_home_gym,sim_hallway")
+    ap.add_argument("--methods", default="plan_slam,safe_slam,plan_lang,safe_lang")
+    args, overrides = ap.parse_known_args(argv)
+    rows = []
+    for scene in args.scenes.split(","):
+        for method in args.methods.split(","):
+            runs = []
+            for seed in (int(s) for s in args.seeds.split(",")):
+                cfg = compose([f"config={scene}", f"method={method}", f"seed={seed}", "output.progress=false",
+                               *overrides])
+                runs.append(run(cfg, args.out / f"{scene}_{method}_s{seed}"))
+            plan = [r["plan_time_s"]["mean"] for r in runs]
+            active = [r["filter_active_frac"] for r in runs if r["filter_active_frac"] is not None]
+            rows.append({
+                "scene": scene, "method": method, "seeds": len(runs),
+                "plan_time_s": statistics.mean(plan), "plan_time_std_s": statistics.mean(r["plan_time_s"]["std"] for r in runs),
+                "cost_to_goal": statistics.mean(r["cost_to_goal"] for r in runs),
+                "reached_goal": sum(r["reached_goal"] for r in runs), "abides": sum(r["abides"] for r in runs),
+                "collided": sum(r["collided"] for r in runs),
+                "filter_active": statistics.mean(active) if active else None,
+                "iou": statistics.mean(r["iou"] for r in runs) if runs[0]["iou"] is not None else None,
+                "brt_update_s_median": statistics.median(s for r in runs for s in r["brt_update_s"]) if any(r["brt_update_s"] for r in runs) else None})
+            if args.json:
+                args.json.parent.mkdir(parents=True, exist_ok=True)
+                args.json.write_text(json.dumps(rows, indent=2))
+    print("scene | method | plan time s (±std) | cost to goal | reached | abides F* | collided | filter active | IoU "
+          "|| paper: plan time | cost to goal | abides | filter active")
+    print("--- | --- | --- | --- | --- | --- | --- | --- | --- || --- | --- | --- | ---")
+    for r in rows:
+        n = r["seeds"]
+        fa = "N/A" if r["filter_active"] is None else f"{100 * r['filter_active']:.1f}%"
+        iou = "–" if r["iou"] is None else f"{r['iou']:.2f}"
+        paper = PAPER.get((r["scene"], r["method"]), ("",) * 4)
+        print(f"{r['scene']} | {r['method']} | {r['plan_time_s']:.4f} (±{r['plan_time_std_s']:.4f}) | {r['cost_to_goal']:.2f} | "
+              f"{r['reached_goal']}/{n} | {r['abides']}/{n} | {r['collided']}/{n} | {fa} | {iou} || " + " | ".join(paper))
+    if args.json:
+        print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()
