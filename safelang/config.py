@@ -9,7 +9,7 @@ from safelang.sim.robot import CAMERAS
 
 CHOICES: dict[str, list[str]] = {
     "method.name": sorted(METHODS),
-    "brt.backend": ["grid"],
+    "brt.backend": ["grid", "neural"],
     "detector.name": ["owlv2", "semantic"],
     "perception.region": ["box", "mask"],
     "perception.mapping": ["depth", "floor_plan"],

@@ -19,7 +19,7 @@ import torch
 from safelang.maps import MapSpec
 from safelang.perception.mapping import FloorPlan, OccupancyMapper
 from safelang.perception.predictor import ConstraintPredictor
-from safelang.safety.backends import GridBackend
+from safelang.safety.backends import GridBackend, NeuralBackend
 from safelang.safety.filter import SafetyFilter
 from safelang.sim import SimEnv
 from safelang.sim.robot import ROBOT_RADIUS
@@ -83,12 +83,16 @@ def reach_dynamics(cfg) -> Unicycle3D:
     return Unicycle3D(r["v_min"], r["v_max"], r["w_max"], r["d_max"])
 
 
-def make_backend(cfg, spec: MapSpec) -> GridBackend:
+def make_backend(cfg, spec: MapSpec):
+    """The value backend of ``brt``: ``grid`` (HJI solver) or ``neural`` (DeepReach-style, fine-tuned)."""
     b = cfg["brt"]
-    if b["backend"] != "grid":
-        raise ValueError(f"brt={b['backend']!r} is not available; choose from ['grid']")
     grid = spec.solver_grid(int(b["theta_cells"]))
-    return GridBackend(reach_dynamics(cfg), grid, **dict(b["settings"]))
+    if b["backend"] == "grid":
+        return GridBackend(reach_dynamics(cfg), grid, **dict(b["settings"]))
+    if b["backend"] == "neural":
+        return NeuralBackend(reach_dynamics(cfg), grid, dict(b["network"]), dict(b["training"]), dict(b["finetune"]),
+                             dict(b["calibration"]), seed=int(cfg["seed"]))
+    raise ValueError(f"brt={b['backend']!r} is not available; choose from ['grid', 'neural']")
 
 
 def inflated(occupied: np.ndarray, spec: MapSpec, radius: float) -> np.ndarray:

@@ -206,3 +206,20 @@ def test_bad_overrides_get_one_line_errors():
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert "error: filter.mode='gentle': choose from closest, switch" in proc.stderr
+
+
+def test_neural_backend_runs_an_episode(tmp_path):
+    results = run(compose("config=sim_hallway", "brt=neural", "brt.training.steps=120", "brt.training.pretrain_steps=30",
+                          "brt.finetune.steps=20", "brt.calibration.samples=256", "sim.max_time=3.0"), tmp_path)
+    assert results["complete"] and results["steps"] == 30
+    assert len(results["brt_update_s"]) >= 1 and not results["errors"]
+    assert {"results.json", "trajectory.csv", "plot.png", "config.yaml"} <= {p.name for p in tmp_path.iterdir()}
+
+
+def test_realtime_clock_runs_workers_on_threads(tmp_path):
+    import time
+
+    start = time.perf_counter()
+    results = run(compose("config=sim_hallway", "latency.clock=realtime", "sim.max_time=1.5"), tmp_path)
+    assert results["complete"] and results["steps"] == 15
+    assert time.perf_counter() - start >= 1.4          # the loop holds the control period in wall-clock time

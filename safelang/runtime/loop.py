@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import time
+from collections import deque
 from pathlib import Path
 
 import numpy as np
@@ -51,6 +52,21 @@ class Episode:
         self.commands = sorted(((float(c["t"]), str(c["text"])) for c in cfg.get("commands") or []), key=lambda c: c[0])
         self.brt_pending = False
         self.log = {"brt_update_s": [], "detector_s": [], "errors": []}
+        self.realtime = lat["clock"] == "realtime"
+        self._typed: list[str] = []             # commands typed on stdin (realtime mode)
+
+    def _listen_stdin(self) -> None:
+        """Realtime mode: every line typed on stdin is a language command, given when it arrives."""
+        import sys
+        import threading
+
+        def read():
+            for line in sys.stdin:
+                if line.strip():
+                    self._typed.append(line.strip())
+
+        if sys.stdin is not None and sys.stdin.isatty():
+            threading.Thread(target=read, daemon=True, name="stdin-commands").start()
 
     # --- the slow parts --------------------------------------------------------------------------------
     def _margin(self, failure: np.ndarray) -> torch.Tensor:
@@ -84,6 +100,8 @@ class Episode:
                 if update.detector_s is not None:
                     self.log["detector_s"].append(update.detector_s)
                     writer.scalar("update/detector_s", update.detector_s, step)
+                if update.detections is not None and len(update.detections):
+                    writer.image("camera/detections", self._detections_image(update.detections), step)
                 if update.changed is not None:
                     changed = int((update.failure != self.failure).sum())
                     self.failure = update.failure.copy()
@@ -113,7 +131,20 @@ class Episode:
         if self.detector_worker.busy:
             return
         obs = self.env.render()
+        self._perceived = obs
         self.detector_worker.submit(t, self.predictor.observe, obs, segmentation=obs.segmentation, objects=self.objects)
+
+    def _detections_image(self, detections) -> np.ndarray:
+        import cv2
+
+        img = np.ascontiguousarray(self._perceived.rgb[..., ::-1])
+        for k in range(len(detections)):
+            x0, y0, x1, y1 = (int(v) for v in detections.boxes[k].tolist())
+            cv2.rectangle(img, (x0, y0), (x1, y1), (0, 0, 255), 2)
+            label = detections.labels[k] if detections.labels else str(int(detections.query_index[k]))
+            cv2.putText(img, f"{label} {float(detections.scores[k]):.2f}", (x0, max(10, y0 - 3)),
+                        cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 255), 1, cv2.LINE_AA)
+        return img
 
     def _brt_slice(self, theta: float) -> np.ndarray | None:
         if self.backend is None or not self.backend.ready:
@@ -134,16 +165,24 @@ class Episode:
         sim = cfg["sim"]
         max_steps = int(round(sim["max_time"] / sim["dt"]))
         perceive_every = max(1, int(round(cfg["perception"]["period"] / sim["dt"])))
-        given = 0
+        pending = deque(self.commands)           # configured commands not yet given
         try:
             obs = env.reset(cfg["seed"])
             self.initial_value()
+            if self.realtime:
+                self._listen_stdin()
+            wall_start = time.perf_counter()
             with _progress(max_steps, progress) as bar:
                 for step in range(max_steps):
                     t = env.t
-                    while given < len(self.commands) and self.commands[given][0] <= t + 1e-9:
-                        self.predictor.command(self.commands[given][1], t)
-                        given += 1
+                    if self.realtime:             # hold the control period in wall-clock time
+                        time.sleep(max(0.0, wall_start + t - time.perf_counter()))
+                        while self._typed:
+                            text = self._typed.pop(0)
+                            self.commands.append((t, text))        # logged in results.json
+                            self.predictor.command(text, t)
+                    while pending and pending[0][0] <= t + 1e-9:
+                        self.predictor.command(pending.popleft()[1], t)
                     self._poll_workers(t, step, writer)
                     if self.method.language and step % perceive_every == 0:
                         self._perceive(t)

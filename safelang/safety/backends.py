@@ -99,3 +99,146 @@ class GridBackend:
         """The disturbance the value function fears most at ``s`` (for adversarial simulation)."""
         p = torch.nan_to_num(self.gradient(s))
         return self.dynamics.optimal_disturbance(s.to(self.grid.dtype), p)
+
+
+@dataclass
+class NeuralResult:
+    """A fine-tuned network ready to publish: the model, its optimiser, the calibration shift ``delta``
+    [m] with the rates it was chosen from, and the values on the grid (for plots and diagnostics)."""
+
+    model: object
+    optimizer: object
+    delta: float
+    false_safe_rate: float
+    unsafe_rate: float
+    values: Tensor
+    iterations: int
+    seconds: float
+    strategy: str = "fine-tune"
+
+
+class NeuralBackend:
+    """A DeepReach-style neural value function behind :class:`ValueBackend` (``brt=neural``).
+
+    The first update trains from scratch; later ones fine-tune the previous weights (warm start), sampling
+    a share of states around the changed region, under an iteration / wall-time budget. The published value
+    is ``V_θ(s) − δ`` where the shift ``δ`` is calibrated by rollouts: on validation states the network
+    calls safe, its own safe controller is rolled out against its own worst-case disturbance, and ``δ`` is
+    the smallest shift for which the share of those states that still reach the failure set is at most
+    ``false_safe_bound``.
+    """
+
+    def __init__(self, dynamics: ControlAffineDynamics, grid: Grid, network: dict, training: dict,
+                 finetune: dict, calibration: dict, seed: int = 0) -> None:
+        from models.neural_value import NeuralValue
+        from train.deepreach import TrainSettings
+
+        self.dynamics, self.grid = dynamics, grid
+        lo, hi = list(grid.lo[:2]), list(grid.hi[:2])
+        torch.manual_seed(seed)
+        self.model = NeuralValue(lo, hi, **network)
+        self.training = TrainSettings(**{**training, "seed": seed})
+        self.finetune = dict(finetune)
+        self.calibration = dict(calibration)
+        self.result: NeuralResult | None = None
+        self._optimizer = None
+        self._margin: Tensor | None = None
+        self._query = None
+        self.delta = 0.0
+
+    @property
+    def ready(self) -> bool:
+        return self._query is not None
+
+    def compute(self, margin: Tensor) -> NeuralResult:
+        from dataclasses import replace
+
+        from models.neural_value import MarginField
+        from train.deepreach import fine_tune, train
+
+        start = time.perf_counter()
+        field = MarginField(self.grid, margin)
+        if self.result is None:
+            model = self.model
+            optimizer, history = train(model, self.dynamics, field, self.training)
+        else:
+            changed = (margin != self._margin).any(-1) if margin.ndim == 3 else margin != self._margin
+            focus = None
+            if changed.any():
+                i, j = torch.nonzero(changed, as_tuple=True)
+                xs, ys = self.grid.coordinates(0), self.grid.coordinates(1)
+                pad = 0.5
+                focus = (float(xs[i.min()]) - pad, float(xs[i.max()]) + pad, float(ys[j.min()]) - pad,
+                         float(ys[j.max()]) + pad)
+            settings = replace(self.training, steps=int(self.finetune["steps"]), seconds=self.finetune.get("seconds"),
+                               focus=focus, focus_fraction=float(self.finetune.get("focus_fraction", 0.5)))
+            model, optimizer, history = fine_tune(self.result.model, self._optimizer, self.dynamics, field, settings)
+        delta, false_safe, unsafe = self._calibrate(model, field)
+        with torch.no_grad():
+            states = self.grid.states.reshape(-1, 3)
+            values = torch.cat([model(torch.full((len(c),), model.tau_max), c) for c in states.split(65536)])
+        result = NeuralResult(model, optimizer, delta, false_safe, unsafe, values.reshape(self.grid.shape) - delta,
+                              history.steps, time.perf_counter() - start)
+        result.margin = margin
+        return result
+
+    def _calibrate(self, model, margin) -> tuple[float, float, float]:
+        """Rollout-based level shift (see the class docstring); returns (δ, false-safe rate, unsafe share)."""
+        c = self.calibration
+        gen = torch.Generator().manual_seed(int(c.get("seed", 0)))
+        lo, hi = self.grid.lo, self.grid.hi
+        s = torch.tensor([lo[0], lo[1], -torch.pi]) + torch.rand(int(c["samples"]), 3, generator=gen) * torch.tensor(
+            [hi[0] - lo[0], hi[1] - lo[1], 2 * torch.pi])
+        with torch.no_grad():
+            v0 = model(torch.full((len(s),), model.tau_max), s)
+        pose, worst = s.clone(), margin(s)
+        dt = float(c.get("dt", 0.05))
+        for _ in range(int(round(float(c["horizon"]) / dt))):
+            _, _, p = model.value_and_gradient(torch.full((len(pose),), model.tau_max), pose)
+            a = self.dynamics.optimal_control(pose, p)
+            d = self.dynamics.optimal_disturbance(pose, p)
+            pose = pose + dt * self.dynamics.dynamics(pose, a, d)
+            worst = torch.minimum(worst, margin(pose))
+        unsafe = worst <= 0
+        bound = float(c["false_safe_bound"])
+        delta = 0.0
+        for candidate in torch.sort(v0[unsafe]).values.tolist() + [float("inf")]:
+            called_safe = v0 > max(candidate, 0.0)
+            rate = float((unsafe & called_safe).sum()) / max(1, int(called_safe.sum()))
+            delta = max(candidate, 0.0)
+            if rate <= bound:
+                break
+        called_safe = v0 > delta
+        return delta, float((unsafe & called_safe).sum()) / max(1, int(called_safe.sum())), float(unsafe.float().mean())
+
+    def publish(self, result: NeuralResult) -> None:
+        if not torch.isfinite(result.values).all():
+            raise ValueError("neural value update produced NaN/inf values")
+        self.result, self._optimizer, self._margin = result, result.optimizer, result.margin
+        self._query, self.delta = result.model, result.delta
+
+    def update(self, margin: Tensor, changed_region=None) -> UpdateReport:
+        start = time.perf_counter()
+        try:
+            self.publish(self.compute(margin))
+        except Exception as e:
+            log.exception("neural value update failed; keeping the previous value function")
+            return UpdateReport(False, time.perf_counter() - start, error=f"{type(e).__name__}: {e}")
+        return UpdateReport(True, time.perf_counter() - start, self.result.iterations, self.result.strategy)
+
+    def value(self, s: Tensor) -> Tensor:
+        if self._query is None:
+            return torch.full(s.shape[:-1], float("-inf"))
+        v = self._query.value(s) - self.delta
+        return torch.where(self.grid.contains(s), v, torch.full_like(v, float("-inf")))
+
+    def gradient(self, s: Tensor) -> Tensor:
+        if self._query is None:
+            return torch.full(s.shape, float("nan"))
+        return self._query.gradient(s)
+
+    def safe_control(self, s: Tensor) -> Tensor:
+        return self.dynamics.optimal_control(s.float(), self.gradient(s))
+
+    def worst_disturbance(self, s: Tensor) -> Tensor:
+        return self.dynamics.optimal_disturbance(s.float(), torch.nan_to_num(self.gradient(s)))

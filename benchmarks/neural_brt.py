@@ -1,0 +1,116 @@
+"""Neural (DeepReach-style) BRT vs the grid solution on the solver benchmark's room.
+
+    python benchmarks/neural_brt.py --json out.json [--grid 81x81x40] [--steps 2000] [--finetune-seconds 20]
+
+1. Pretrain (boundary + τ curriculum) on the room, logging sign agreement and IoU of {V ≤ 0} with the grid
+   solution against wall time.
+2. Add the 1 × 1 m box: fine-tune from the old weights and optimiser vs train from scratch, both against
+   the new grid solution, as agreement vs seconds. Reports the goal ratio: the seconds fine-tuning needs to
+   reach the agreement from-scratch reaches at its end, over from-scratch's seconds (goal ≤ 1/5).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import torch  # noqa: E402
+
+from benchmarks.rooms import NEW_BOX, add_box, grid_bounds, room  # noqa: E402
+from models.neural_value import MarginField, NeuralValue  # noqa: E402
+from solvers.dynamics import Unicycle3D  # noqa: E402
+from solvers.grid import Grid, signed_distance  # noqa: E402
+from solvers.hji import HJISolver  # noqa: E402
+from train.deepreach import TrainSettings, fine_tune, train  # noqa: E402
+
+
+def iou_unsafe(model, states, reference):
+    with torch.no_grad():
+        v = model(torch.full(states.shape[:-1], model.tau_max), states)
+    a, b = v <= 0, reference <= 0
+    return float((a & b).sum() / (a | b).sum().clamp(min=1))
+
+
+def curve(history):
+    return [{"step": s, "seconds": t, "sign_agreement": a} for s, t, a in history.agreement]
+
+
+def seconds_to_reach(history, target):
+    for _, t, a in history.agreement:
+        if a >= target:
+            return t
+    return None
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", type=Path)
+    ap.add_argument("--grid", default="81x81x40")
+    ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--finetune-seconds", type=float, default=20.0)
+    ap.add_argument("--hidden", type=int, default=64)
+    ap.add_argument("--lr", type=float, default=1e-3)
+    ap.add_argument("--batch", type=int, default=2048)
+    ap.add_argument("--tau-max", type=float, default=2.5)
+    ap.add_argument("--threads", type=int, default=2)
+    args = ap.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    shape = tuple(int(n) for n in args.grid.split("x"))
+    grid = Grid(*grid_bounds(shape[2]), shape)
+    dyn = Unicycle3D(0.1, 1.0, 1.0, 0.1)
+    occ = room(shape[0])
+    g_old, g_new = signed_distance(occ, grid), signed_distance(add_box(occ, NEW_BOX), grid)
+    solver = HJISolver(dyn, grid, margin_cap=0.5)
+    ref_old, ref_new = solver.solve(g_old).values, solver.solve(g_new).values
+    states = grid.states.reshape(-1, 3)
+    eval_idx = torch.randperm(len(states), generator=torch.Generator().manual_seed(0))[:20000]
+    ev_states = states[eval_idx]
+    lo, hi = grid.lo, grid.hi
+    settings = TrainSettings(steps=args.steps, pretrain_steps=200, batch=args.batch, lr=args.lr)
+
+    torch.manual_seed(0)
+    model = NeuralValue(lo, hi, tau_max=args.tau_max, hidden=args.hidden)
+    opt, pre = train(model, dyn, MarginField(grid, g_old), settings, reference=(ev_states, ref_old.reshape(-1)[eval_idx]))
+    pre_row = {"seconds": pre.seconds, "steps": pre.steps, "sign_agreement": pre.agreement[-1][2],
+               "iou_unsafe": iou_unsafe(model, ev_states, ref_old.reshape(-1)[eval_idx]), "curve": curve(pre)}
+
+    ft_settings = TrainSettings(steps=10 ** 6, pretrain_steps=0, batch=args.batch, lr=args.lr,
+                                seconds=args.finetune_seconds, focus=(-1.2, 1.2, 0.8, 3.2), focus_fraction=0.5)
+    reference_new = (ev_states, ref_new.reshape(-1)[eval_idx])
+    tuned, _, ft = fine_tune(model, opt, dyn, MarginField(grid, g_new), ft_settings, reference=reference_new, log_every=25)
+    torch.manual_seed(1)
+    scratch_model = NeuralValue(lo, hi, tau_max=args.tau_max, hidden=args.hidden)
+    scratch_settings = TrainSettings(steps=10 ** 6, pretrain_steps=200, batch=args.batch, lr=args.lr,
+                                     seconds=args.finetune_seconds)
+    _, scratch = train(scratch_model, dyn, MarginField(grid, g_new), scratch_settings, reference=reference_new, log_every=25)
+    target = scratch.agreement[-1][2]
+    t_ft = seconds_to_reach(ft, target)
+    rows = {"grid": args.grid, "pretrain": pre_row,
+            "finetune": {"final_sign_agreement": ft.agreement[-1][2], "iou_unsafe": iou_unsafe(tuned, *reference_new),
+                         "curve": curve(ft)},
+            "scratch": {"final_sign_agreement": target, "iou_unsafe": iou_unsafe(scratch_model, *reference_new),
+                        "curve": curve(scratch)},
+            "finetune_seconds_to_scratch_final": t_ft, "scratch_seconds": scratch.seconds,
+            "ratio": None if t_ft is None else t_ft / scratch.seconds}
+    print(f"grid {args.grid}; network 3×{args.hidden} SIREN; batch {args.batch}")
+    print("phase | seconds | steps | sign agreement | IoU {V≤0}")
+    print("--- | --- | --- | --- | ---")
+    print(f"pretrain (room) | {pre.seconds:.1f} | {pre.steps} | {pre_row['sign_agreement']:.4f} | {pre_row['iou_unsafe']:.3f}")
+    print(f"+box, fine-tune from old weights | {ft.seconds:.1f} | {ft.steps} | {ft.agreement[-1][2]:.4f} | {rows['finetune']['iou_unsafe']:.3f}")
+    print(f"+box, from scratch | {scratch.seconds:.1f} | {scratch.steps} | {target:.4f} | {rows['scratch']['iou_unsafe']:.3f}")
+    print("\nagreement vs seconds (fine-tune | scratch):")
+    for a, b in zip(ft.agreement[::4], scratch.agreement[::4]):
+        print(f"  {a[1]:6.1f}s {a[2]:.4f} | {b[1]:6.1f}s {b[2]:.4f}")
+    print(f"\nfine-tuning reaches from-scratch's final agreement ({target:.4f}, after {scratch.seconds:.1f} s) in "
+          f"{'never' if t_ft is None else f'{t_ft:.1f} s'} -> ratio {rows['ratio'] if rows['ratio'] is None else round(rows['ratio'], 3)} (goal ≤ 0.2)")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(rows, indent=2))
+        print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()
