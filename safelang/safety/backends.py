@@ -125,7 +125,8 @@ class NeuralBackend:
     is ``V_θ(s) − δ`` where the shift ``δ`` is calibrated by rollouts: on validation states the network
     calls safe, its own safe controller is rolled out against its own worst-case disturbance, and ``δ`` is
     the smallest shift for which the share of those states that still reach the failure set is at most
-    ``false_safe_bound``.
+    ``false_safe_bound``. Queries return ``min(V_θ − δ, g)``: the true value never exceeds the margin, so a
+    network that has not yet caught up with a new constraint can never call a state in it safe.
     """
 
     def __init__(self, dynamics: ControlAffineDynamics, grid: Grid, network: dict, training: dict,
@@ -212,10 +213,22 @@ class NeuralBackend:
         return delta, float((unsafe & called_safe).sum()) / max(1, int(called_safe.sum())), float(unsafe.float().mean())
 
     def publish(self, result: NeuralResult) -> None:
+        from models.neural_value import MarginField
+
         if not torch.isfinite(result.values).all():
             raise ValueError("neural value update produced NaN/inf values")
         self.result, self._optimizer, self._margin = result, result.optimizer, result.margin
         self._query, self.delta = result.model, result.delta
+        self._field = MarginField(self.grid, result.margin)
+        g = result.margin if result.margin.ndim == 3 else result.margin[..., None].expand(self.grid.shape)
+        result.values = torch.minimum(result.values, g)
+
+    def _net_or_margin(self, s: Tensor) -> tuple[Tensor, Tensor]:
+        """(value, which) with which = True where the network's shifted value is below the margin."""
+        v_net = self._query.value(s) - self.delta
+        with torch.no_grad():
+            g = self._field(torch.nan_to_num(s.float()))
+        return torch.minimum(v_net, g), v_net <= g
 
     def update(self, margin: Tensor, changed_region=None) -> UpdateReport:
         start = time.perf_counter()
@@ -229,13 +242,20 @@ class NeuralBackend:
     def value(self, s: Tensor) -> Tensor:
         if self._query is None:
             return torch.full(s.shape[:-1], float("-inf"))
-        v = self._query.value(s) - self.delta
+        s = torch.as_tensor(s, dtype=torch.float32)
+        v, _ = self._net_or_margin(s)
         return torch.where(self.grid.contains(s), v, torch.full_like(v, float("-inf")))
 
     def gradient(self, s: Tensor) -> Tensor:
         if self._query is None:
             return torch.full(s.shape, float("nan"))
-        return self._query.gradient(s)
+        s = torch.as_tensor(s, dtype=torch.float32)
+        _, from_net = self._net_or_margin(s)
+        x = torch.nan_to_num(s).detach().requires_grad_(True)
+        with torch.enable_grad():
+            grad_g, = torch.autograd.grad(self._field(x).sum(), x)
+        grad = torch.where(from_net[..., None], self._query.gradient(s), grad_g)
+        return torch.where(torch.isfinite(s).all(-1, keepdim=True), grad, torch.full_like(grad, float("nan")))
 
     def safe_control(self, s: Tensor) -> Tensor:
         return self.dynamics.optimal_control(s.float(), self.gradient(s))
