@@ -51,6 +51,9 @@ def validate(cfg: Mapping[str, Any]) -> None:
     r = _get(cfg, "robot")
     if not r["v_min"] <= r["v_max"]:
         raise ConfigError(f"robot.v_min={r['v_min']} exceeds robot.v_max={r['v_max']}")
+    planner_map = cfg["method"].get("planner_map")
+    if planner_map not in (None, "inferred", "slam"):
+        raise ConfigError(f"method.planner_map={planner_map!r}: choose from inferred, slam")
     for c in cfg.get("commands") or []:
         if not isinstance(c, Mapping) or "t" not in c or "text" not in c:
             raise ConfigError(f"commands: each entry is {{t: seconds, text: '...'}}, got {c!r}")

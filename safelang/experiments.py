@@ -91,7 +91,7 @@ def make_backend(cfg, spec: MapSpec):
         return GridBackend(reach_dynamics(cfg), grid, **dict(b["settings"]))
     if b["backend"] == "neural":
         return NeuralBackend(reach_dynamics(cfg), grid, dict(b["network"]), dict(b["training"]), dict(b["finetune"]),
-                             dict(b["calibration"]), seed=int(cfg["seed"]))
+                             dict(b["calibration"]), seed=int(cfg["seed"]), checkpoint=b.get("checkpoint"))
     raise ValueError(f"brt={b['backend']!r} is not available; choose from ['grid', 'neural']")
 
 

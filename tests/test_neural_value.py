@@ -89,3 +89,22 @@ def test_neural_backend_trains_calibrates_and_fine_tunes():
     report = backend.update(signed_distance(occ.numpy(), grid, robot_radius=0.18))
     assert report.ok and report.iterations == 30
     assert float(backend.value(torch.tensor([2.0, 2.0, 0.0]))) < 0            # now inside the new obstacle
+
+
+def test_neural_backend_starts_from_a_checkpoint(tmp_path):
+    from safelang.safety.backends import NeuralBackend
+    from solvers.grid import signed_distance
+
+    grid = Grid([0.05, 0.05, -math.pi], [3.95, 3.95, math.pi], (40, 40, 8))
+    occ = torch.zeros(40, 40, dtype=torch.bool)
+    occ[:, :2] = occ[:, -2:] = occ[:2] = occ[-2:] = True
+    margin = signed_distance(occ.numpy(), grid, robot_radius=0.18)
+    make = lambda **kw: NeuralBackend(Unicycle3D(), grid, dict(hidden=16, tau_max=1.0), dict(steps=40, pretrain_steps=10,
+                                      batch=256), dict(steps=7, seconds=None), dict(samples=64, horizon=0.5,
+                                      false_safe_bound=0.5), **kw)
+    first = make()
+    first.update(margin)
+    torch.save(first.result.model.state_dict(), tmp_path / "v.pt")
+    resumed = make(checkpoint=str(tmp_path / "v.pt"))
+    report = resumed.update(margin)
+    assert report.ok and report.iterations == 7                     # fine-tuned, not trained from scratch

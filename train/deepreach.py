@@ -6,8 +6,8 @@ Loss = mean |HJI-VI residual| on states and τ sampled from a curriculum ``τ �
 Fine-tuning continues from the previous weights *and optimiser* on the new margin, sampling a share of
 states densely around the changed region, under an iteration / wall-time budget.
 
-CLI: ``python -m train.deepreach [config=NAME] [brt.training.steps=N] ...`` trains on the experiment's
-floor plan and writes ``neural_value.pt`` and TensorBoard events into the run folder.
+CLI: ``python -m train.deepreach brt=neural [config=NAME] [brt.training.steps=N] ...`` trains on the
+experiment's floor plan and writes ``neural_value.pt`` and TensorBoard events into the run folder.
 """
 from __future__ import annotations
 
@@ -125,7 +125,7 @@ def train(model: NeuralValue, dynamics: ControlAffineDynamics, margin: Callable[
         history.steps = step + 1
         history.seconds = time.perf_counter() - start
         if writer is not None and step % 10 == 0:
-            writer.add_scalar("train/loss", float(loss), step)
+            writer.add_scalar("train/loss", float(loss.detach()), step)
         if reference is not None and (step % log_every == 0 or step == settings.steps - 1):
             agree = sign_agreement(model, *reference)
             history.agreement.append((step, history.seconds, agree))
@@ -167,10 +167,12 @@ def main() -> None:
         from solvers.grid import signed_distance
 
         plain = OmegaConf.to_container(cfg, resolve=True)
+        if plain["brt"]["backend"] != "neural":
+            raise SystemExit("error: brt=neural is needed to train the neural value function (python -m train.deepreach brt=neural)")
         out = HydraConfig.get().runtime.output_dir
         env = SimEnv(plain["scene"], render=False)
         truth = env.ground_truth(plain["map"]["resolution"])
-        backend = ex.make_backend({**plain, "brt": {**plain["brt"], "backend": "neural"}}, truth.spec)
+        backend = ex.make_backend(plain, truth.spec)
         g = signed_distance(truth.physical, backend.grid, robot_radius=ex.robot_radius(plain))
         settings = TrainSettings(**plain["brt"]["training"])
         writer = SummaryWriter(out)

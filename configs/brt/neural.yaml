@@ -1,5 +1,6 @@
 # DeepReach-style neural value function, trained on the initial failure set and fine-tuned online.
 backend: neural
+checkpoint: null           # weights from `python -m train.deepreach brt=neural`: the first update then fine-tunes
 theta_cells: 24            # grid used only to sample the margin and to plot the value
 network: {hidden: 64, layers: 3, omega: 10.0, tau_max: 2.5, scale: 0.5}   # omega 30 (DeepReach) wiggles in theta and fakes |dV/dtheta| on CPU-sized budgets
 training:                  # the first (offline) training on the floor plan

@@ -1,1 +1,2 @@
 name: safe_slam
+planner_map: null      # inferred | slam | null (the method's default)

@@ -36,6 +36,9 @@ class Episode:
     def __init__(self, cfg, out_dir: str | Path) -> None:
         self.cfg, self.out = cfg, Path(out_dir)
         self.method = ex.method(cfg["method"]["name"])
+        # the nominal planner avoids the inferred failure set (language methods) or the mapped obstacles only;
+        # method.planner_map=slam gives safe_lang a language-blind planner, so the filter alone adds the constraints
+        self.planner_uses_language = cfg["method"].get("planner_map", "inferred" if self.method.language else "slam") == "inferred"
         self.env = ex.make_env(cfg)
         self.truth = self.env.ground_truth(cfg["map"]["resolution"])
         self.spec = self.truth.spec
@@ -107,7 +110,7 @@ class Episode:
                     self.failure = update.failure.copy()
                     writer.scalar("update/changed_cells", changed, step)
                     writer.image("map/failure_set", map_image(self.spec, [(self.failure, (60, 60, 220))]), step)
-                    if self.method.language:
+                    if self.planner_uses_language:
                         ex.set_planner_map(self.planner, self.failure, self.spec, self.radius)
                     if self.method.filtered and self.method.language:
                         self._request_brt(t)

@@ -130,7 +130,7 @@ class NeuralBackend:
     """
 
     def __init__(self, dynamics: ControlAffineDynamics, grid: Grid, network: dict, training: dict,
-                 finetune: dict, calibration: dict, seed: int = 0) -> None:
+                 finetune: dict, calibration: dict, seed: int = 0, checkpoint: str | None = None) -> None:
         from models.neural_value import NeuralValue
         from train.deepreach import TrainSettings
 
@@ -146,6 +146,10 @@ class NeuralBackend:
         self._margin: Tensor | None = None
         self._query = None
         self.delta = 0.0
+        self.pretrained = False
+        if checkpoint:                      # weights from `python -m train.deepreach`: the first update fine-tunes
+            self.model.load_state_dict(torch.load(checkpoint, map_location="cpu"))
+            self.pretrained = True
 
     @property
     def ready(self) -> bool:
@@ -159,10 +163,14 @@ class NeuralBackend:
 
         start = time.perf_counter()
         field = MarginField(self.grid, margin)
-        if self.result is None:
+        if self.result is None and not self.pretrained:
             model = self.model
             optimizer, history = train(model, self.dynamics, field, self.training)
         else:
+            if self.result is None:         # pretrained weights, no optimiser state yet
+                self.result = NeuralResult(self.model, None, 0.0, 0.0, 0.0, torch.zeros(()), 0, 0.0)
+                self._optimizer = torch.optim.Adam(self.model.parameters(), lr=self.training.lr)
+                self._margin = margin
             changed = (margin != self._margin).any(-1) if margin.ndim == 3 else margin != self._margin
             focus = None
             if changed.any():
