@@ -217,9 +217,30 @@ def test_neural_backend_runs_an_episode(tmp_path):
 
 
 def test_realtime_clock_runs_workers_on_threads(tmp_path):
-    import time
+    import threading
 
-    start = time.perf_counter()
+    from safelang.runtime.workers import Worker
+
+    worker = Worker("probe", clock="realtime")
+    assert worker.submit(0.0, threading.get_ident)
+    assert worker.busy and not worker.submit(0.0, threading.get_ident)      # one job at a time
+    done = None
+    while done is None:
+        done = worker.poll(0.0)
+    worker.close()
+    assert done.error is None and done.value != threading.get_ident()
     results = run(compose("config=sim_hallway", "latency.clock=realtime", "sim.max_time=1.5"), tmp_path)
     assert results["complete"] and results["steps"] == 15
-    assert time.perf_counter() - start >= 1.4          # the loop holds the control period in wall-clock time
+
+
+def test_fixed_clock_publishes_after_the_configured_latency():
+    from safelang.runtime.workers import Worker
+
+    worker = Worker("probe", clock="fixed", latency=0.3)
+    worker.submit(1.0, lambda: 42)
+    assert worker.poll(1.2) is None
+    done = worker.poll(1.3)
+    assert done.value == 42 and done.t == 1.0 and not worker.busy
+    failing = Worker("probe", clock="measured")
+    failing.submit(0.0, lambda: 1 / 0)
+    assert isinstance(failing.poll(10.0).error, ZeroDivisionError)

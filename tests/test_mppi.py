@@ -1,5 +1,4 @@
 """MPPI: reaching goals, going around walls, bounds, batching and determinism."""
-import math
 
 import numpy as np
 import pytest
@@ -50,7 +49,7 @@ def test_goes_around_a_wall_without_entering_it():
     planner = MPPI(DYN, cost, num_samples=1024, horizon=30, noise_sigma=(0.5, 1.0), seed=1)
     states, actions = drive(planner, (2.0, 4.0, 0.0), 200)
     occupied = bilinear_lookup(torch.as_tensor(occ), ORIGIN, RES, states[:, :2])
-    assert float(occupied.max()) < 0.5, "entered the wall"
+    assert float(occupied.max()) < 0.5, "entered the obstacle"
     assert float((states[:, :2] - torch.tensor(goal)).norm(dim=-1).min()) < 0.3, "did not get around"
     assert ((actions >= planner.u_min) & (actions <= planner.u_max)).all()
 

@@ -88,7 +88,7 @@ def test_ground_truth_layers(hallway):
     assert np.array_equal(truth.union, truth.physical | truth.semantic)
     rug_cells = truth.semantic.sum() * 0.01
     assert abs(rug_cells - 3.0 * 1.6) <= 2 * (3.0 + 1.6) * 0.1
-    assert truth.physical[0].all() and truth.physical[:, -1].all()             # walls on the border
+    assert truth.physical[0].all() and truth.physical[:, -1].all()             # the room boundary
 
 
 def test_collision_test_is_exact_for_a_disc_and_a_box(hallway):

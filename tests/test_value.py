@@ -1,7 +1,6 @@
 """ValueGrid queries and a worst-case-disturbance rollout of the safe controller it induces."""
 import math
 
-import pytest
 import torch
 
 from solvers.dynamics import Unicycle3D

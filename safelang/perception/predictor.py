@@ -7,6 +7,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from torch import Tensor
 
 from models.detectors.base import Detections, Detector
 from safelang.maps import MapSpec
@@ -99,6 +100,6 @@ class ConstraintPredictor:
         points = backproject(obs.depth, obs.intrinsics, obs.world_from_camera, region)
         return ground_cells(points, self.spec, obs.pose, self.tau_dist, self.floor_band)
 
-    def margin(self, grid: Grid, robot_radius: float) -> "torch.Tensor":
+    def margin(self, grid: Grid, robot_radius: float) -> Tensor:
         """The solver's margin ``g`` on ``grid`` (one node per map cell, :meth:`MapSpec.solver_grid`)."""
         return signed_distance(self.failure, grid, robot_radius=robot_radius)
