@@ -244,3 +244,10 @@ def test_fixed_clock_publishes_after_the_configured_latency():
     failing = Worker("probe", clock="measured")
     failing.submit(0.0, lambda: 1 / 0)
     assert isinstance(failing.poll(10.0).error, ZeroDivisionError)
+
+
+def test_the_filter_alone_enforces_language_constraints_for_a_blind_planner(tmp_path):
+    """safe_lang with a planner that only knows the mapped obstacles: the filter keeps it off the rug."""
+    results = run(compose("config=sim_hallway", "method=safe_lang", "method.planner_map=slam"), tmp_path)
+    assert results["reached_goal"] and results["abides"] and not results["collided"]
+    assert results["filter_active_frac"] > 0.2

@@ -38,7 +38,8 @@ class Episode:
         self.method = ex.method(cfg["method"]["name"])
         # the nominal planner avoids the inferred failure set (language methods) or the mapped obstacles only;
         # method.planner_map=slam gives safe_lang a language-blind planner, so the filter alone adds the constraints
-        self.planner_uses_language = cfg["method"].get("planner_map", "inferred" if self.method.language else "slam") == "inferred"
+        planner_map = cfg["method"].get("planner_map") or ("inferred" if self.method.language else "slam")
+        self.planner_uses_language = planner_map == "inferred"
         self.env = ex.make_env(cfg)
         self.truth = self.env.ground_truth(cfg["map"]["resolution"])
         self.spec = self.truth.spec
