@@ -173,6 +173,9 @@ class Episode:
         try:
             obs = env.reset(cfg["seed"])
             self.initial_value()
+            if sim["disturbance"] == "adversarial" and self.backend is not None:     # the value's worst case
+                env.disturbance = lambda pose: self.backend.worst_disturbance(
+                    torch.tensor(pose, dtype=torch.float32)).numpy()
             if self.realtime:
                 self._listen_stdin()
             wall_start = time.perf_counter()
@@ -201,9 +204,6 @@ class Episode:
                         action, active = a_nom, False
                         value = float(self.backend.value(state)) if self.backend is not None else float("nan")
                     end = time.perf_counter()
-                    if sim["disturbance"] == "adversarial" and self.backend is not None:
-                        env.disturbance = lambda pose: self.backend.worst_disturbance(
-                            torch.tensor(pose, dtype=torch.float32)).numpy()
                     row = {"t": t, "x": float(env.pose[0]), "y": float(env.pose[1]), "theta": float(env.pose[2]),
                            "v_nom": float(a_nom[0]), "w_nom": float(a_nom[1]), "v": float(action[0]),
                            "w": float(action[1]), "V": value, "filter_active": active,
