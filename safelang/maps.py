@@ -57,6 +57,14 @@ class MapSpec:
         """``(...)`` bool: cell indices ``(..., 2)`` on the map."""
         return (ij[..., 0] >= 0) & (ij[..., 0] < self.shape[0]) & (ij[..., 1] >= 0) & (ij[..., 1] < self.shape[1])
 
+    def mark(self, xy: torch.Tensor) -> torch.Tensor:
+        """``(W, H)`` bool: the cells containing world points ``(N, 2)`` (points off the map are ignored)."""
+        ij = self.world_to_cell(xy)
+        ij = ij[self.inside(ij)]
+        out = torch.zeros(self.shape, dtype=torch.bool)
+        out[ij[:, 0], ij[:, 1]] = True
+        return out
+
     def solver_grid(self, theta_cells: int, dtype: torch.dtype = torch.float32, device=None) -> Grid:
         """A :class:`~solvers.grid.Grid` over ``(x, y, θ)`` with one node per cell centre."""
         h = self.resolution

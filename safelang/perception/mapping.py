@@ -61,7 +61,7 @@ class OccupancyMapper:
         if len(pts) == 0:
             return
         obstacle = (pts[:, 2] >= self.height_band[0]) & (pts[:, 2] <= self.height_band[1])
-        hit = self._mark(pts[obstacle, :2])
+        hit = self.spec.mark(pts[obstacle, :2])
         # misses: cells along each ray, stopping one cell short of its end point
         step = self.spec.resolution / 2
         n = max(1, math.ceil(self.max_range / step))
@@ -69,15 +69,8 @@ class OccupancyMapper:
         direction = (pts[:, :2] - origin) / rng.clamp(min=1e-6)[:, None]
         along = origin + s[None, :, None] * direction[:, None, :]             # (N, n, 2)
         before_end = s[None, :] < (rng[:, None] - self.spec.resolution)
-        miss = self._mark(along[before_end]) & ~hit
+        miss = self.spec.mark(along[before_end]) & ~hit
         self.log_odds = (self.log_odds + self.hit * hit - self.miss * miss).clamp(-self.limit, self.limit)
-
-    def _mark(self, xy: torch.Tensor) -> torch.Tensor:
-        ij = self.spec.world_to_cell(xy)
-        ij = ij[self.spec.inside(ij)]
-        out = torch.zeros(self.spec.shape, dtype=torch.bool)
-        out[ij[:, 0], ij[:, 1]] = True
-        return out
 
     @property
     def occupied(self) -> np.ndarray:

@@ -48,11 +48,7 @@ def ground_cells(points: Tensor, spec: MapSpec, robot_xy=None, max_distance: flo
     if max_distance is not None and robot_xy is not None:
         r = torch.as_tensor(np.asarray(robot_xy, dtype=np.float32)[:2])
         keep &= (points[:, :2] - r).norm(dim=-1) <= max_distance
-    ij = spec.world_to_cell(points[keep, :2])
-    ij = ij[spec.inside(ij)]
-    out = torch.zeros(spec.shape, dtype=torch.bool)
-    out[ij[:, 0], ij[:, 1]] = True
-    return out.numpy()
+    return spec.mark(points[keep, :2]).numpy()
 
 
 def box_mask(box, height: int, width: int) -> np.ndarray:

@@ -115,6 +115,7 @@ class NeuralResult:
     iterations: int
     seconds: float
     strategy: str = "fine-tune"
+    margin: Tensor | None = None          # the margin it was trained for (what the next update compares)
 
 
 class NeuralBackend:
@@ -186,10 +187,8 @@ class NeuralBackend:
         with torch.no_grad():
             states = self.grid.states.reshape(-1, 3)
             values = torch.cat([model(torch.full((len(c),), model.tau_max), c) for c in states.split(65536)])
-        result = NeuralResult(model, optimizer, delta, false_safe, unsafe, values.reshape(self.grid.shape) - delta,
-                              history.steps, time.perf_counter() - start)
-        result.margin = margin
-        return result
+        return NeuralResult(model, optimizer, delta, false_safe, unsafe, values.reshape(self.grid.shape) - delta,
+                            history.steps, time.perf_counter() - start, margin=margin)
 
     def _calibrate(self, model, margin) -> tuple[float, float, float]:
         """Rollout-based level shift (see the class docstring); returns (δ, false-safe rate, unsafe share)."""
