@@ -22,6 +22,18 @@ POSITIVE = ["sim.dt", "sim.max_time", "map.resolution", "perception.period", "pl
             "planner.horizon", "brt.theta_cells"]
 
 
+def compose(*overrides: str) -> dict:
+    """The resolved configuration (a plain nested dict) of ``configs/main.yaml`` with Hydra ``overrides``,
+    as ``python -m safelang.run`` would build it — for scripts, benchmarks and tests."""
+    from pathlib import Path
+
+    from hydra import compose as hydra_compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    with initialize_config_dir(config_dir=str(Path(__file__).resolve().parents[1] / "configs"), version_base="1.3"):
+        return OmegaConf.to_container(hydra_compose("main", overrides=list(overrides)), resolve=True)
+
+
 class ConfigError(ValueError):
     """A bad configuration value; the message is one line naming the key and what is allowed."""
 

@@ -20,7 +20,7 @@ from safelang.maps import MapSpec
 from safelang.perception.mapping import FloorPlan, OccupancyMapper
 from safelang.perception.predictor import ConstraintPredictor
 from safelang.safety.backends import GridBackend, NeuralBackend
-from safelang.safety.filter import SafetyFilter
+from safelang.safety.filter import SafetyFilter, discretisation_error, minimum_level
 from safelang.sim import SimEnv
 from safelang.sim.robot import ROBOT_RADIUS
 from solvers.costs import build_cost
@@ -122,9 +122,23 @@ def set_planner_map(planner: MPPI, occupied: np.ndarray, spec: MapSpec, radius: 
             term.occupancy = torch.as_tensor(inflated(occupied, spec, radius))
 
 
-def make_filter(cfg, backend: GridBackend) -> SafetyFilter:
+def margin_error(cfg) -> float:
+    """How much the raster margin may overstate the exact clearance [m] (:func:`discretisation_error`)."""
+    return discretisation_error(cfg["map"]["resolution"], robot_radius(cfg))
+
+
+def filter_minimum_level(cfg) -> float:
+    """The smallest sound ``filter.level`` for this config [m] (:func:`safelang.safety.filter.minimum_level`)."""
     f = cfg["filter"]
-    return SafetyFilter(backend, backend.dynamics, level=f["level"], mode=f["mode"])
+    return minimum_level(reach_dynamics(cfg), cfg["sim"]["dt"], int(f.get("substeps", 8)), margin_error(cfg))
+
+
+def make_filter(cfg, backend) -> SafetyFilter:
+    """The sampled-data filter at the config's control period, with the margin's discretisation error."""
+    f = cfg["filter"]
+    return SafetyFilter(backend, backend.dynamics, level=f["level"], mode=f["mode"], dt=cfg["sim"]["dt"],
+                        margin_error=margin_error(cfg), candidates=int(f.get("candidates", 11)),
+                        substeps=int(f.get("substeps", 8)))
 
 
 def robot_radius(cfg) -> float:

@@ -86,9 +86,22 @@ def area_ratio(inferred: np.ndarray, truth: np.ndarray) -> float | None:
 
 
 def rasterize(footprints: Iterable, spec: MapSpec) -> np.ndarray:
-    """``(W, H)`` bool: cells whose centre lies in any footprint (objects with ``contains(xy)``)."""
+    """``(W, H)`` bool: every cell whose square overlaps a footprint (a :class:`~safelang.sim.scenes.Box`).
+
+    Conservative by construction — each point of a footprint lies in a marked (closed) cell — so the
+    failure margin built from this raster never calls a point of a footprint free (see
+    :func:`safelang.safety.filter.discretisation_error`). Cells that only share an edge or a corner with a
+    footprint are not marked. Exact for rectangles: the separating-axis test on the four edge normals.
+    """
     centers = spec.cell_centers()
+    half = spec.resolution / 2
     out = np.zeros(spec.shape, dtype=bool)
+    tol = 1e-9 * max(1.0, spec.resolution)
     for fp in footprints:
-        out |= fp.contains(centers)
+        c, s = abs(math.cos(fp.yaw)), abs(math.sin(fp.yaw))
+        a, b = fp.size[0] / 2, fp.size[1] / 2
+        local = np.abs(fp._local(centers))                     # the cell centre in the footprint's frame
+        world = np.abs(centers - np.asarray(fp.center))
+        out |= ((local[..., 0] < a + half * (c + s) - tol) & (local[..., 1] < b + half * (c + s) - tol)
+                & (world[..., 0] < half + a * c + b * s - tol) & (world[..., 1] < half + a * s + b * c - tol))
     return out

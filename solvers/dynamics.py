@@ -166,6 +166,26 @@ class Unicycle3D(ControlAffineDynamics):
         y = s0[..., 1:2] + torch.cat([zero, torch.cumsum(step * torch.sin(theta[..., :-1]), -1)], -1)
         return torch.stack([x, y, wrap_angle(theta)], -1)
 
+    def hold(self, s: Tensor, a: Tensor, t: Tensor) -> Tensor:
+        """Exact states after holding the control ``a`` for times ``t`` with zero disturbance (zero-order hold).
+
+        ``s`` ``(..., 3)``, ``a`` ``(..., 2)``, ``t`` ``(J,)`` [s] → ``(..., J, 3)``, headings wrapped. The arc
+        ``Δx = v t cos(θ + ωt/2) sinc(ωt/2)`` (and ``sin`` for ``Δy``) is exact, also for ``ω → 0``. A
+        disturbance ``d(·)`` with ``|d_i| ≤ d_max`` moves the position by exactly ``∫d``, which lies in the box
+        of half-width ``d_max t`` (it does not touch the heading): see :meth:`disturbance_reach`.
+        """
+        t = torch.as_tensor(t, dtype=s.dtype, device=s.device)
+        th, v, w = s[..., 2:3], a[..., 0:1], a[..., 1:2]
+        half = w * t / 2                                                     # (..., J)
+        arc = v * t * torch.sinc(half / math.pi)
+        mid = th + half
+        return torch.stack([s[..., 0:1] + arc * torch.cos(mid), s[..., 1:2] + arc * torch.sin(mid),
+                            wrap_angle(th + 2 * half)], -1)
+
+    def disturbance_reach(self, t: float) -> tuple[float, float, float]:
+        """Half-widths ``(…, n)`` of the box the disturbance can displace the state by within ``t`` seconds."""
+        return (self.d_max * t, self.d_max * t, 0.0)
+
     def _heading_costate(self, s: Tensor, p: Tensor) -> Tensor:
         return p[..., 0] * torch.cos(s[..., 2]) + p[..., 1] * torch.sin(s[..., 2])
 

@@ -1,8 +1,13 @@
-"""Value backends: one protocol for the grid HJI solver (and, later, a neural value function).
+"""Value backends: one protocol for the grid HJI solver and the neural value function.
 
 ``update(margin, changed_region) -> UpdateReport`` recomputes the value function for a new failure margin;
-``value``, ``gradient``, ``safe_control`` query the latest *valid* one. A failed update (an exception, or
-values with NaN) is reported and the previous value function stays in force — safety fails closed.
+``value``, ``gradient``, ``margin``, ``safe_control`` query the latest *valid* one. A failed update (an
+exception, or values with NaN) is reported and the previous value function stays in force — safety fails
+closed. While an update is pending, :meth:`expect` makes the queries respect the failure set that is already
+known: ``value = min(V_old, g_new)`` and ``margin = min(g_old, g_new)``. That never calls a state inside the
+new failure set safe, and a removed constraint stays avoided until its value is published; it does *not*
+make ``{V > level}`` control-invariant for the new set (the new tube is missing), so the robot may still
+reach a state from which contact with a new constraint cannot be avoided before its value arrives.
 """
 from __future__ import annotations
 
@@ -35,14 +40,58 @@ class UpdateReport:
 
 class ValueBackend(Protocol):
     def update(self, margin: Tensor, changed_region=None) -> UpdateReport: ...
+    def expect(self, margin: Tensor | None) -> None: ...
     def value(self, s: Tensor) -> Tensor: ...
+    def margin(self, s: Tensor) -> Tensor: ...
     def gradient(self, s: Tensor) -> Tensor: ...
     def safe_control(self, s: Tensor) -> Tensor: ...
     @property
     def ready(self) -> bool: ...
 
 
-class GridBackend:
+class MarginQuery:
+    """A failure margin ``g`` on the grid's ``(x, y)`` nodes, queried at states ``(..., n)`` → ``(...)`` [m]
+    by bilinear interpolation; ``-inf`` off the grid and for NaN states (unsafe)."""
+
+    def __init__(self, grid: Grid, margin: Tensor) -> None:
+        g = torch.as_tensor(margin, dtype=grid.dtype)
+        self.margin = g if g.ndim == 2 else g[..., 0]
+        self.plane = Grid(grid.lo[:2], grid.hi[:2], grid.shape[:2], periodic_dims=(), dtype=grid.dtype)
+
+    def __call__(self, s: Tensor) -> Tensor:
+        return self.plane.interpolate(self.margin, torch.as_tensor(s)[..., :2], outside=float("-inf"))
+
+
+class _KnownFailureSet:
+    """What both backends share: the margin in force and the newer one a pending update is computing
+    (:meth:`expect`; module docstring). Subclasses set ``self.grid`` and call :meth:`_published`."""
+
+    _in_force: MarginQuery | None = None
+    _expected: MarginQuery | None = None
+
+    def expect(self, margin: Tensor | None) -> None:
+        """The failure margin ``(nx, ny)`` a pending update is computing (``None``: nothing pending)."""
+        self._expected = None if margin is None else MarginQuery(self.grid, margin)
+
+    def _published(self, margin: Tensor) -> None:
+        self._in_force = MarginQuery(self.grid, margin)
+        if self._expected is not None and torch.equal(self._capped(self._expected.margin), self._in_force.margin):
+            self._expected = None
+
+    def _capped(self, margin: Tensor) -> Tensor:
+        return margin
+
+    def _guard(self, s: Tensor, v: Tensor) -> Tensor:
+        return v if self._expected is None else torch.minimum(v, self._expected(s))
+
+    def margin(self, s: Tensor) -> Tensor:
+        """``g(s)`` ``(...)`` of the failure set in force and any expected one (their minimum) [m]."""
+        if self._in_force is None:
+            return torch.full(s.shape[:-1], float("-inf"))
+        return self._guard(s, self._in_force(s))
+
+
+class GridBackend(_KnownFailureSet):
     """The grid HJI solver behind :class:`ValueBackend`: warm starts and local updates between calls.
 
     Args:
@@ -71,6 +120,10 @@ class GridBackend:
         if not torch.isfinite(result.values).all():
             raise ValueError("value update produced NaN/inf values")
         self.result, self._query = result, ValueGrid(self.grid, result.values, self.solver.settings.scheme)
+        self._published(result.margin)
+
+    def _capped(self, margin: Tensor) -> Tensor:
+        return self.solver.prepare_margin(margin)[..., 0]
 
     def update(self, margin: Tensor, changed_region=None) -> UpdateReport:
         start = time.perf_counter()
@@ -85,7 +138,7 @@ class GridBackend:
     def value(self, s: Tensor) -> Tensor:
         if self._query is None:
             return torch.full(s.shape[:-1], float("-inf"))
-        return self._query.value(s)
+        return self._guard(s, self._query.value(s))
 
     def gradient(self, s: Tensor) -> Tensor:
         if self._query is None:
@@ -118,7 +171,7 @@ class NeuralResult:
     margin: Tensor | None = None          # the margin it was trained for (what the next update compares)
 
 
-class NeuralBackend:
+class NeuralBackend(_KnownFailureSet):
     """A DeepReach-style neural value function behind :class:`ValueBackend` (``brt=neural``).
 
     The first update trains from scratch; later ones fine-tune the previous weights (warm start), sampling
@@ -229,6 +282,7 @@ class NeuralBackend:
         self._field = MarginField(self.grid, result.margin)
         g = result.margin if result.margin.ndim == 3 else result.margin[..., None].expand(self.grid.shape)
         result.values = torch.minimum(result.values, g)
+        self._published(result.margin)
 
     def _net_or_margin(self, s: Tensor) -> tuple[Tensor, Tensor]:
         """(value, which) with which = True where the network's shifted value is below the margin."""
@@ -251,7 +305,7 @@ class NeuralBackend:
             return torch.full(s.shape[:-1], float("-inf"))
         s = torch.as_tensor(s, dtype=torch.float32)
         v, _ = self._net_or_margin(s)
-        return torch.where(self.grid.contains(s), v, torch.full_like(v, float("-inf")))
+        return self._guard(s, torch.where(self.grid.contains(s), v, torch.full_like(v, float("-inf"))))
 
     def gradient(self, s: Tensor) -> Tensor:
         if self._query is None:

@@ -1,19 +1,75 @@
-"""The least-restrictive safety filter of the paper, Eq. (5), with a smoother variant.
+"""The least-restrictive safety filter as the robot runs it: sampled data, zero-order hold, any disturbance.
 
-``switch`` (the paper): the nominal action while ``V(s) > level``, else the optimal safe action
-``argmax_a min_d ∇V·f``. ``closest`` (ours): when ``V(s) ≤ level``, the admissible action closest to the
-nominal one among those that do not decrease ``V`` against the worst disturbance
-(``∇V·f(s, a, d*) ≥ 0``); if none does, the optimal safe action. Fail closed: before any value function
-exists, or where ``V`` is NaN or the state is off the grid (``V = -inf``), the filter intervenes.
+The paper's law (Eq. 5) is continuous-time: the nominal action while ``V(s) > ε``, else
+``argmax_a min_d ∇V·f``. On a robot the action is held for a control period ``dt`` (0.1 s at 10 Hz — up to
+0.11 m of motion), and ``V`` lives on a raster, so that law leaks. This filter certifies the *held* action:
+
+(A) **contact-free hold.** The exact arc of ``a`` held for ``dt`` is sampled at ``substeps`` times ``t_j``. Any
+    admissible disturbance moves the state by a vector in the box ``reach(t_j)`` (exactly, for the unicycle),
+    and the exact clearance is 1-Lipschitz, so ``g(arc(t_j)) − ‖reach(t_j)‖₂ − e`` bounds the clearance of
+    every possible state at ``t_j`` from below, where ``e`` is the margin's :func:`discretisation_error`.
+    Requiring this to exceed the motion between samples, ``(v_max + ‖d‖) dt / (2 · substeps)``, proves that
+    the robot's disc does not touch the failure set at any time of the hold.
+(B) **stays called safe.** The value at the four corners of the successor's disturbance box exceeds ``level``.
+
+The nominal action is applied when it passes (A) and (B) — the filter stays least-restrictive. Otherwise,
+over a lattice of admissible actions plus the continuous optimum ``argmax_a min_d ∇V·f`` and the fallback:
+
+* ``switch`` (the paper's law, sampled): the action passing (A) with the highest worst-case successor value;
+* ``closest`` (smoother): the action passing (A) and (B) nearest the nominal one, else as ``switch``.
+
+If no action passes (A) the one with the best contact bound is applied; where nothing is finite (no value
+function yet, a NaN state, a state off the grid) the filter applies :meth:`SafetyFilter.fallback`.
+
+:func:`minimum_level` is the smallest ``level`` for which (A) is always satisfiable from a state the filter
+calls safe (``V > level``) by the slowest straight action; configs below it are rejected at start-up.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
 from torch import Tensor
 
-from solvers.dynamics import ControlAffineDynamics
+from solvers.dynamics import Unicycle3D
+
+
+def discretisation_error(resolution: float, radius: float) -> float:
+    """How much the interpolated raster margin can overstate the exact clearance [m].
+
+    The margin on cell-centred nodes is the distance to the nearest occupied cell centre minus half a cell
+    minus the robot radius. With the conservative raster (every cell a footprint touches,
+    :func:`safelang.maps.rasterize`) that exceeds the exact clearance by at most ``h(√2 − 1)/2``; bilinear
+    interpolation of a distance to points at least ``ρ = r + h/2 − h/√2`` away overstates it by at most
+    ``h² / (4ρ)`` (the cone's Hessian trace is ``1/ρ``). Both bounds are tight at a footprint corner.
+    """
+    h, r = float(resolution), float(radius)
+    rho = r + h / 2 - h / math.sqrt(2)
+    if rho <= 0:
+        raise ValueError(f"robot radius {r} m is too small for {h} m cells: the margin's interpolation error is "
+                         f"unbounded; use cells finer than {r / (1 / math.sqrt(2) - 0.5):.3f} m")
+    return h * (math.sqrt(2) - 1) / 2 + h * h / (4 * rho)
+
+
+def _speed_bounds(dynamics: Unicycle3D, dt: float) -> tuple[float, float, float]:
+    """(slowest speed, fastest speed, disturbance displacement per period ‖reach(dt)‖₂ / dt) [m/s]."""
+    slow = min(abs(dynamics.v_min), abs(dynamics.v_max)) if dynamics.v_min * dynamics.v_max > 0 else 0.0
+    fast = max(abs(dynamics.v_min), abs(dynamics.v_max))
+    return slow, fast, math.hypot(*dynamics.disturbance_reach(dt)) / dt
+
+
+def contact_threshold(dynamics: Unicycle3D, dt: float, substeps: int, margin_error: float) -> float:
+    """The bound (A) must exceed [m]: the margin error plus half the largest motion between two samples."""
+    _, fast, dist = _speed_bounds(dynamics, dt)
+    return margin_error + (fast + dist) * dt / (2 * substeps)
+
+
+def minimum_level(dynamics: Unicycle3D, dt: float, substeps: int, margin_error: float) -> float:
+    """The smallest sound ``level`` [m]: from any state with ``V > level`` (so ``g > level``) the slowest
+    straight action passes (A). The interpolated margin is √2-Lipschitz, hence the √2 on the motion."""
+    slow, _, dist = _speed_bounds(dynamics, dt)
+    return contact_threshold(dynamics, dt, substeps, margin_error) + (math.sqrt(2) * slow + dist) * dt
 
 
 @dataclass
@@ -24,57 +80,88 @@ class FilterDecision:
 
 
 class SafetyFilter:
-    """Shields a nominal action with a value backend (anything with ``value``, ``gradient``, ``ready``).
+    """Shields a nominal action with a value backend (``ready``, ``value``, ``margin``, ``gradient``).
 
     Args:
-        backend: the value function source.
-        dynamics: the reachability model (its control box and disturbance bound).
-        level: the super-zero level ε where the filter takes over [m].
-        mode: ``'switch'`` (paper) or ``'closest'`` (smoother; see the module docstring).
-        candidates: per control dimension, how many values the ``closest`` mode searches.
+        backend: the value function source; ``margin(s)`` is the interpolated failure margin in force.
+        dynamics: the model (:class:`~solvers.dynamics.Unicycle3D`: ``hold`` and ``disturbance_reach``).
+        level: ``V`` must stay above this at every successor [m]; at least :func:`minimum_level`.
+        mode: ``'switch'`` or ``'closest'`` (see the module docstring).
+        dt: the control period the action is held for [s].
+        margin_error: the margin's :func:`discretisation_error` [m].
+        candidates: lattice values per control dimension searched when the nominal action is rejected.
+        substeps: samples of each held arc for test (A).
     """
 
-    def __init__(self, backend, dynamics: ControlAffineDynamics, level: float = 0.1, mode: str = "switch",
-                 candidates: int = 11) -> None:
+    def __init__(self, backend, dynamics: Unicycle3D, level: float = 0.1, mode: str = "switch", dt: float = 0.1,
+                 margin_error: float = 0.0, candidates: int = 11, substeps: int = 8) -> None:
         if mode not in ("switch", "closest"):
             raise ValueError(f"filter mode must be 'switch' or 'closest', got {mode!r}")
-        self.backend, self.dynamics, self.level, self.mode = backend, dynamics, float(level), mode
+        if not dt > 0 or substeps < 1:
+            raise ValueError(f"the filter needs dt > 0 and substeps >= 1, got dt={dt}, substeps={substeps}")
+        self.backend, self.dynamics, self.level, self.mode, self.dt = backend, dynamics, float(level), mode, float(dt)
+        self.threshold = contact_threshold(dynamics, dt, substeps, margin_error)
+        self.minimum_level = minimum_level(dynamics, dt, substeps, margin_error)
+        if self.level < self.minimum_level:
+            raise ValueError(f"filter level {self.level:.3f} m is below the sound minimum {self.minimum_level:.3f} m "
+                             f"for dt={dt} s and a margin error of {margin_error:.3f} m")
+        self.times = dt * torch.arange(1, substeps + 1, dtype=torch.float32) / substeps
+        self._reach = torch.tensor([math.hypot(*dynamics.disturbance_reach(float(t))) for t in self.times])
+        rx, ry, _ = dynamics.disturbance_reach(dt)
+        self._corners = torch.tensor([[sx * rx, sy * ry, 0.0] for sx in (-1, 1) for sy in (-1, 1)])
         lo, hi = dynamics.control_lo.float(), dynamics.control_hi.float()
         axes = [torch.linspace(float(l), float(h), candidates) for l, h in zip(lo, hi)]
-        self._candidates = torch.stack(torch.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(axes))
+        self._lattice = torch.stack(torch.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(axes))
 
     def fallback(self) -> Tensor:
         """The most conservative action when nothing is known: slowest speed, no turn."""
         lo, hi = self.dynamics.control_lo.float(), self.dynamics.control_hi.float()
         return torch.where((lo <= 0) & (hi >= 0), torch.zeros_like(lo), lo)
 
-    def __call__(self, state: Tensor, nominal: Tensor) -> FilterDecision:
-        s = torch.as_tensor(state, dtype=torch.float32)
-        a_nom = torch.as_tensor(nominal, dtype=torch.float32)
-        if not self.backend.ready:
-            return FilterDecision(self.fallback().expand_as(a_nom).clone(), torch.ones(s.shape[:-1], dtype=torch.bool),
-                                  torch.full(s.shape[:-1], float("-inf")))
-        v = self.backend.value(s)
-        unsafe = ~(v > self.level)                   # NaN and -inf count as unsafe
-        if not unsafe.any():
-            return FilterDecision(a_nom.clone(), unsafe, v)
-        p = self.backend.gradient(s)
-        safe = self.dynamics.optimal_control(s, p)
-        if self.mode == "closest":
-            safe = self._closest(s, p, a_nom, safe)
-        bad = torch.isnan(p).any(-1, keepdim=True)
-        safe = torch.where(bad, self.fallback().expand_as(safe), safe)
-        action = torch.where(unsafe[..., None], safe, a_nom)
-        return FilterDecision(action, unsafe, v)
+    def certify(self, s: Tensor, actions: Tensor) -> tuple[Tensor, Tensor]:
+        """Bounds for holding each action: states ``(B, 3)``, actions ``(B, C, 2)`` → ``(contact, successor)``,
+        each ``(B, C)``: the lower bound on the clearance during the hold (test (A), compare with
+        :attr:`threshold`) and the worst corner value of the successor box (test (B), compare with ``level``).
+        NaN bounds are ``-inf``."""
+        arc = self.dynamics.hold(s[:, None, :].expand(*actions.shape[:-1], s.shape[-1]), actions, self.times)
+        contact = (self.backend.margin(arc) - self._reach).amin(-1)
+        successor = self.backend.value(arc[..., -1, None, :] + self._corners).amin(-1)
+        ninf = torch.tensor(float("-inf"))
+        return torch.nan_to_num(contact, nan=ninf), torch.nan_to_num(successor, nan=ninf)
 
-    def _closest(self, s: Tensor, p: Tensor, a_nom: Tensor, optimal: Tensor) -> Tensor:
-        cand = self._candidates                                               # (C, m)
-        d = self.dynamics.optimal_disturbance(s, p)                           # worst case per state
-        S = s[..., None, :].expand(*s.shape[:-1], len(cand), s.shape[-1])
-        f = self.dynamics.dynamics(S, cand.expand(*s.shape[:-1], *cand.shape), d[..., None, :].expand(*S.shape[:-1], d.shape[-1]))
-        ok = (p[..., None, :] * f).sum(-1) >= 0                               # (..., C)
-        span = (self.dynamics.control_hi - self.dynamics.control_lo).float().clamp(min=1e-6)
-        dist = (((cand - a_nom[..., None, :]) / span) ** 2).sum(-1)
-        dist = torch.where(ok, dist, torch.full_like(dist, float("inf")))
-        best = cand[dist.argmin(-1)]
-        return torch.where(ok.any(-1, keepdim=True), best, optimal)
+    def __call__(self, state: Tensor, nominal: Tensor) -> FilterDecision:
+        s0 = torch.as_tensor(state, dtype=torch.float32)
+        a0 = torch.as_tensor(nominal, dtype=torch.float32)
+        batch = s0.shape[:-1]
+        s, a_nom = s0.reshape(-1, s0.shape[-1]), a0.reshape(-1, a0.shape[-1])
+        if not self.backend.ready:
+            return FilterDecision(self.fallback().expand_as(a0).clone(), torch.ones(batch, dtype=torch.bool),
+                                  torch.full(batch, float("-inf")))
+        value = self.backend.value(s)
+        contact, successor = self.certify(s, a_nom[:, None, :])
+        rejected = ~((contact[:, 0] > self.threshold) & (successor[:, 0] > self.level))
+        action = a_nom.clone()
+        if rejected.any():
+            action[rejected] = self._safe_action(s[rejected], a_nom[rejected])
+        return FilterDecision(action.reshape(a0.shape), rejected.reshape(batch), value.reshape(batch))
+
+    def _safe_action(self, s: Tensor, a_nom: Tensor) -> Tensor:
+        """The replacement for rejected nominal actions (module docstring), ``(R, 2)``."""
+        fallback = self.fallback().expand(len(s), -1)
+        optimal = self.dynamics.optimal_control(s, self.backend.gradient(s))
+        optimal = torch.where(torch.isfinite(optimal).all(-1, keepdim=True), optimal, fallback)
+        cand = torch.cat([self._lattice.expand(len(s), -1, -1), optimal[:, None], fallback[:, None]], 1)
+        contact, successor = self.certify(s, cand)
+        passes = contact > self.threshold
+        ninf = torch.tensor(float("-inf"))
+        score = torch.where(passes, successor, ninf)
+        # no action passes (A): the best contact bound; none finite either: the fallback (last candidate)
+        score = torch.where(passes.any(-1, keepdim=True), score, contact)
+        best = torch.where(torch.isfinite(score).any(-1), score.argmax(-1), cand.shape[1] - 1)
+        if self.mode == "closest":
+            span = (self.dynamics.control_hi - self.dynamics.control_lo).float().clamp(min=1e-6)
+            dist = (((cand - a_nom[:, None]) / span) ** 2).sum(-1)
+            ok = passes & (successor > self.level)
+            nearest = torch.where(ok, dist, torch.full_like(dist, float("inf"))).argmin(-1)
+            best = torch.where(ok.any(-1), nearest, best)
+        return cand[torch.arange(len(s)), best]

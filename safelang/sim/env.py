@@ -186,7 +186,8 @@ class SimEnv:
         return any(float(box.distance(xy)) < radius for box in self.scene.physical)
 
     def ground_truth(self, resolution: float = 0.1) -> GroundTruth:
-        """F* rasterised at ``resolution`` over the room (a cell is in a set when its centre is)."""
+        """F* rasterised at ``resolution`` over the room, conservatively: a cell is in a set when any part of
+        it overlaps a footprint (:func:`safelang.maps.rasterize`)."""
         spec = MapSpec.covering((0.0, 0.0), self.scene.size, resolution)
         physical = rasterize(self.scene.physical, spec)
         semantic = rasterize(self.scene.semantic, spec)

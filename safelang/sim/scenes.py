@@ -61,7 +61,15 @@ class Box:
         d = np.abs(self._local(xy)) - np.array(self.size) / 2
         return np.hypot(np.maximum(d[..., 0], 0), np.maximum(d[..., 1], 0))
 
+    def nearest(self, xy: np.ndarray) -> np.ndarray:
+        """The footprint's point ``(..., 2)`` nearest to each of ``xy`` ``(..., 2)`` (the point itself inside)."""
+        half = np.array(self.size) / 2
+        q = np.clip(self._local(xy), -half, half)
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return np.stack([c * q[..., 0] - s * q[..., 1], s * q[..., 0] + c * q[..., 1]], -1) + np.asarray(self.center)
+
     def _local(self, xy: np.ndarray) -> np.ndarray:
+        """Points ``(..., 2)`` in the footprint's frame (centre at the origin, x along its ``size[0]``)."""
         c, s = math.cos(self.yaw), math.sin(self.yaw)
         d = np.asarray(xy, dtype=np.float64) - np.asarray(self.center)
         return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], -1)
