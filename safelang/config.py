@@ -47,25 +47,112 @@ def _get(cfg: Mapping[str, Any], dotted: str):
     return node
 
 
+def _number(cfg, key: str, lo: float | None = None, hi: float | None = None, strict_lo: bool = False,
+            optional: bool = False) -> None:
+    value = _get(cfg, key)
+    if value is None and optional:
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or value != value:
+        raise ConfigError(f"{key}={value!r}: must be a number")
+    if lo is not None and (value <= lo if strict_lo else value < lo):
+        raise ConfigError(f"{key}={value!r}: must be {'>' if strict_lo else '>='} {lo}")
+    if hi is not None and value > hi:
+        raise ConfigError(f"{key}={value!r}: must be <= {hi}")
+
+
+def _scene(cfg) -> None:
+    from safelang.sim import load_scene
+
+    scene = cfg.get("scene")
+    if not isinstance(scene, str) or not scene:
+        raise ConfigError(f"scene={scene!r}: choose from {', '.join(available_scenes())} or give a scene .yaml path")
+    if scene in available_scenes():
+        return
+    if not scene.endswith((".yaml", ".yml")):
+        raise ConfigError(f"scene={scene!r}: choose from {', '.join(available_scenes())} or give a scene .yaml path")
+    try:
+        load_scene(scene)
+    except FileNotFoundError:
+        raise ConfigError(f"scene={scene!r}: no such file") from None
+    except Exception as e:                  # YAML syntax or schema errors: say which, in one line
+        raise ConfigError(f"scene={scene!r}: {' '.join(str(e).split())}") from None
+
+
 def validate(cfg: Mapping[str, Any]) -> None:
     """Raise :class:`ConfigError` on the first bad value."""
-    scenes = available_scenes()
-    if cfg.get("scene") not in scenes:
-        raise ConfigError(f"scene={cfg.get('scene')!r}: choose from {', '.join(scenes)}")
+    _scene(cfg)
+    seed = cfg.get("seed")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError(f"seed={seed!r}: must be a non-negative integer")
     for key, allowed in CHOICES.items():
         value = _get(cfg, key)
         if value not in allowed:
             raise ConfigError(f"{key}={value!r}: choose from {', '.join(allowed)}")
     for key in POSITIVE:
-        value = _get(cfg, key)
-        if not isinstance(value, (int, float)) or not value > 0:
-            raise ConfigError(f"{key}={value!r}: must be a positive number")
+        _number(cfg, key, 0, strict_lo=True)
+    for key in ("robot.v_min", "robot.v_max"):
+        _number(cfg, key)
+    for key in ("robot.w_max", "robot.d_max", "latency.detector", "latency.brt", "sim.goal_tolerance"):
+        _number(cfg, key, 0)
+    _number(cfg, "robot.radius", 0, strict_lo=True)
+    _number(cfg, "latency.timeout", 0, strict_lo=True, optional=True)
+    _number(cfg, "planner.temperature", 0, strict_lo=True)
+    _number(cfg, "detector.score_threshold", 0, 1)
     r = _get(cfg, "robot")
     if not r["v_min"] <= r["v_max"]:
         raise ConfigError(f"robot.v_min={r['v_min']} exceeds robot.v_max={r['v_max']}")
+    sigma = _get(cfg, "planner.noise_sigma")
+    if not isinstance(sigma, (list, tuple)) or len(sigma) != 2 or not all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) and x > 0 for x in sigma):
+        raise ConfigError(f"planner.noise_sigma={sigma!r}: two positive standard deviations [v, omega]")
+    from solvers.costs import TERMS
+
+    for term in _get(cfg, "planner.cost") or {}:
+        if term not in TERMS:
+            raise ConfigError(f"planner.cost.{term}: unknown cost term; choose from {', '.join(sorted(TERMS))}")
+    _brt(cfg)
+    _filter(cfg)
     planner_map = cfg["method"].get("planner_map")
     if planner_map not in (None, "inferred", "slam"):
         raise ConfigError(f"method.planner_map={planner_map!r}: choose from inferred, slam")
     for c in cfg.get("commands") or []:
         if not isinstance(c, Mapping) or "t" not in c or "text" not in c:
             raise ConfigError(f"commands: each entry is {{t: seconds, text: '...'}}, got {c!r}")
+        if isinstance(c["t"], bool) or not isinstance(c["t"], (int, float)) or not c["t"] >= 0:
+            raise ConfigError(f"commands: t={c['t']!r} must be a time >= 0 s")
+
+
+def _brt(cfg) -> None:
+    from pathlib import Path
+
+    b = _get(cfg, "brt")
+    if b["backend"] == "grid":
+        from solvers.hji.derivatives import SCHEMES
+
+        scheme = _get(cfg, "brt.settings.scheme")
+        if scheme not in SCHEMES:
+            raise ConfigError(f"brt.settings.scheme={scheme!r}: choose from {', '.join(sorted(SCHEMES))}")
+        for key in ("cfl", "tol", "max_tau", "check_every"):
+            _number(cfg, f"brt.settings.{key}", 0, strict_lo=True)
+        _number(cfg, "brt.settings.margin_cap", 0, strict_lo=True, optional=True)
+    checkpoint = b.get("checkpoint")
+    if checkpoint is not None and not Path(str(checkpoint)).expanduser().is_file():
+        raise ConfigError(f"brt.checkpoint={checkpoint!r}: no such file (write one with `python -m train.deepreach`)")
+
+
+def _filter(cfg) -> None:
+    from safelang.experiments import filter_minimum_level
+
+    _number(cfg, "filter.level", 0, strict_lo=True)
+    for key in ("filter.substeps", "filter.candidates"):
+        value = cfg["filter"].get(key.split(".")[1])
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 2):
+            raise ConfigError(f"{key}={value!r}: must be an integer >= 2")
+    try:
+        minimum = filter_minimum_level(cfg)
+    except ValueError as e:
+        raise ConfigError(f"robot.radius={cfg['robot']['radius']!r}: {e}") from None
+    if cfg["filter"]["level"] < minimum:
+        raise ConfigError(f"filter.level={cfg['filter']['level']!r}: below the sound minimum {minimum:.3f} m for "
+                          f"sim.dt={cfg['sim']['dt']}, map.resolution={cfg['map']['resolution']}, robot speeds and "
+                          f"disturbance (README, 'Safety as deployed')")

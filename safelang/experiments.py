@@ -16,15 +16,16 @@ import cv2
 import numpy as np
 import torch
 
-from safelang.maps import MapSpec
+from safelang.maps import MapSpec, rasterize
 from safelang.perception.mapping import FloorPlan, OccupancyMapper
 from safelang.perception.predictor import ConstraintPredictor
 from safelang.safety.backends import GridBackend, NeuralBackend
 from safelang.safety.filter import SafetyFilter, discretisation_error, minimum_level
-from safelang.sim import SimEnv
+from safelang.sim import SimEnv, load_scene
 from safelang.sim.robot import ROBOT_RADIUS
 from solvers.costs import build_cost
 from solvers.dynamics import Unicycle3D
+from solvers.grid import signed_distance
 from solvers.mppi import MPPI
 
 
@@ -93,6 +94,20 @@ def make_backend(cfg, spec: MapSpec):
         return NeuralBackend(reach_dynamics(cfg), grid, dict(b["network"]), dict(b["training"]), dict(b["finetune"]),
                              dict(b["calibration"]), seed=int(cfg["seed"]), checkpoint=b.get("checkpoint"))
     raise ValueError(f"brt={b['backend']!r} is not available; choose from ['grid', 'neural']")
+
+
+def true_failure_backend(cfg):
+    """The config's value backend solved for the *true* failure set F* — walls, furniture and every semantic
+    object of the scene, rasterised conservatively and inflated by the robot radius — as the safety
+    verification uses it. Returns ``(backend, scene, footprints, seconds)``."""
+    scene = load_scene(cfg["scene"])
+    spec = MapSpec.covering((0.0, 0.0), scene.size, cfg["map"]["resolution"])
+    footprints = list(scene.physical) + list(scene.semantic)
+    backend = make_backend(cfg, spec)
+    report = backend.update(signed_distance(rasterize(footprints, spec), backend.grid, robot_radius=robot_radius(cfg)))
+    if not report.ok:
+        raise RuntimeError(f"{cfg['scene']}: the value update failed: {report.error}")
+    return backend, scene, footprints, report.seconds
 
 
 def inflated(occupied: np.ndarray, spec: MapSpec, radius: float) -> np.ndarray:

@@ -29,12 +29,20 @@ def run(cfg: dict, out_dir: str | Path) -> dict:
 
     from safelang.runtime.loop import Episode
 
+    from models.hub import ModelUnavailableError
+
     validate(cfg)
     out = Path(out_dir)
+    problem = unwritable(out)
+    if problem:
+        raise ConfigError(problem)
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(cfg)))
     torch.manual_seed(int(cfg["seed"]))
-    episode = Episode(cfg, out)
+    try:
+        episode = Episode(cfg, out)
+    except (ModelUnavailableError, FileNotFoundError) as e:     # set-up input that is not there: say what
+        raise ConfigError(" ".join(str(e).split())) from e
     progress = bool(cfg["output"].get("progress", False)) and sys.stderr.isatty()
     if cfg["output"].get("profile"):
         from torch.profiler import ProfilerActivity, profile, tensorboard_trace_handler
@@ -43,6 +51,26 @@ def run(cfg: dict, out_dir: str | Path) -> dict:
         with profile(activities=activities, on_trace_ready=tensorboard_trace_handler(str(out))):
             return episode.run(progress)
     return episode.run(progress)
+
+
+def unwritable(folder: str | Path) -> str | None:
+    """Why a run folder cannot be created and written (``None`` if it can), checked before any work."""
+    path = Path(folder).expanduser().absolute()
+    probe = path
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        return f"cannot write the run folder {path}: {probe} is a file, not a folder"
+    if not os.access(probe, os.W_OK | os.X_OK):
+        return f"cannot write the run folder {path}: {probe} is not writable"
+    return None
+
+
+def _run_folder_problem(argv: list[str]) -> str | None:
+    """The run-folder check for the CLI, before Hydra creates it (Hydra would fail with a traceback)."""
+    keys = ("hydra.sweep.dir=",) if any(a in ("-m", "--multirun") for a in argv) else ("hydra.run.dir=",)
+    given = [a.split("=", 1)[1] for a in argv if a.startswith(keys)]
+    return unwritable(given[-1] if given else "runs")
 
 
 @hydra.main(config_path=CONFIG_DIR, config_name="main", version_base="1.3")
@@ -62,5 +90,13 @@ def main(cfg: DictConfig) -> None:
           f"filter_active={'n/a' if filt is None else f'{100 * filt:.1f}%'} -> {out}")
 
 
-if __name__ == "__main__":
+def cli() -> None:
+    problem = _run_folder_problem(sys.argv[1:])
+    if problem:
+        print(f"error: {problem}", file=sys.stderr)
+        raise SystemExit(2)
     main()
+
+
+if __name__ == "__main__":
+    cli()

@@ -15,8 +15,13 @@ perception:
   region: mask               # mask (ours, tighter) | box (the paper)
   tau_dist: 3.0              # m: only project pixels this close to the robot
   mapping: floor_plan        # floor_plan (the SLAM prior) | depth (occupancy from depth)
-filter: {level: 0.1, mode: switch}   # mode: switch (the paper) | closest (smoother)
+filter:
+  level: 0.1                 # m: V must stay above this at every successor; >= the sound minimum printed at start-up
+  mode: switch               # switch (the paper's law, sampled-data) | closest (smoother)
+  substeps: 8                # samples of each held arc in the contact test
+  candidates: 11             # lattice values per control dimension searched when the nominal is rejected
 latency:
   clock: fixed               # fixed (reproducible) | measured | realtime
   detector: 0.3              # s until a detection is visible (fixed clock)
   brt: 1.5                   # s until a value update is visible (fixed clock)
+  timeout: 120.0             # wall s: a detector or value job not done by then fails (the last valid result stays)

@@ -15,6 +15,7 @@ _PREFIX = re.compile(
     r"|(?:do\s*n[o']?t|never)\s+(?:touch|enter|cross|hit)"
     r")\b\s*", re.IGNORECASE)
 _ARTICLE = re.compile(r"^(?:the|a|an|any|all|that|this|those|these|my|our)\s+", re.IGNORECASE)
+MAX_COMMAND_CHARS = 500      # longer commands are cut (and the cut is reported)
 _STOP = {"the", "a", "an", "it", "there", "here", "please", "thanks", "that", "this", "and", "or", "of", "to"}
 
 
@@ -45,12 +46,21 @@ class LanguageConstraints:
     queries: list[str] = field(default_factory=list)
     messages: list[str] = field(default_factory=list)
 
-    def add(self, text: str, t: float = 0.0) -> list[str]:
-        """Record a command given at time ``t`` [s]. Empty text adds nothing; text that names nothing usable
-        is kept in :attr:`messages` with an explanation (and logged), not raised."""
-        if not text or not text.strip():
+    def add(self, text, t: float = 0.0) -> list[str]:
+        """Record a command given at time ``t`` [s]. Malformed input is never raised: text that is not a
+        string, is empty, names nothing usable or is longer than :data:`MAX_COMMAND_CHARS` is kept in
+        :attr:`messages` with what was done about it (and logged)."""
+        if not isinstance(text, str):
+            self._note(f"command {text!r} at t={t:.1f}s is not text; ignored")
             return []
-        self.commands.append((float(t), text.strip()))
+        if not text.strip():
+            self._note(f"empty command at t={t:.1f}s; ignored")
+            return []
+        text = " ".join(text.split())
+        if len(text) > MAX_COMMAND_CHARS:
+            self._note(f"command at t={t:.1f}s has {len(text)} characters; only the first {MAX_COMMAND_CHARS} are read")
+            text = text[:MAX_COMMAND_CHARS]
+        self.commands.append((float(t), text))
         queries = command_queries(text)
         if not queries:
             self._note(f"command {text.strip()!r} at t={t:.1f}s names nothing to avoid; say what to avoid, "

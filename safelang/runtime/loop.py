@@ -50,12 +50,24 @@ class Episode:
         self.backend = ex.make_backend(cfg, self.spec) if self.method.filtered or cfg["sim"]["disturbance"] == "adversarial" else None
         self.filter = ex.make_filter(cfg, self.backend) if self.method.filtered else None
         lat = cfg["latency"]
-        self.detector_worker = Worker("detector", lat["clock"], lat["detector"])
-        self.brt_worker = Worker("brt", lat["clock"], lat["brt"])
+        timeout = lat.get("timeout")
+        self.detector_worker = Worker("detector", lat["clock"], lat["detector"], timeout)
+        self.brt_worker = Worker("brt", lat["clock"], lat["brt"], timeout)
+        if self.filter is not None:
+            log.info("filter: %s mode, level %.3f m (sound minimum %.3f m at dt=%g s; contact threshold %.3f m)",
+                     self.filter.mode, self.filter.level, self.filter.minimum_level, cfg["sim"]["dt"],
+                     self.filter.threshold)
+        # the predictor needs images when it detects language constraints or maps obstacles from depth
+        self.perceives = self.method.language or cfg["perception"]["mapping"] == "depth"
         self.objects = [("floor", "")] + [(b.label, b.description) for b in self.env.scene.objects]
-        self.commands = sorted(((float(c["t"]), str(c["text"])) for c in cfg.get("commands") or []), key=lambda c: c[0])
+        self.commands = sorted(((float(c["t"]), c["text"]) for c in cfg.get("commands") or []), key=lambda c: c[0])
         self.brt_pending = False
-        self.log = {"brt_update_s": [], "detector_s": [], "errors": []}
+        self.log = {"brt_update_s": [], "detector_s": [], "errors": [], "value_updates": []}
+        # the watchdog: F̂ versions with the time each was completed; which version the value in force solves
+        self._failure_times = [0.0]
+        self._value_version = 0
+        self._brt_version = 0                   # the version the update in flight computes
+        self.max_staleness = 0.0
         self.realtime = lat["clock"] == "realtime"
         self._typed: list[str] = []             # commands typed on stdin (realtime mode)
 
@@ -85,13 +97,23 @@ class Episode:
             self.log["brt_update_s"].append(report.seconds)
 
     def _request_brt(self, t: float) -> None:
+        """Ask for the value of the latest F̂; meanwhile the queries respect it (``backend.expect``)."""
         if self.backend is None:
             return
+        margin = self._margin(self.failure)
+        self.backend.expect(margin)
         if self.brt_worker.busy:
             self.brt_pending = True
             return
         self.brt_pending = False
-        self.brt_worker.submit(t, self.backend.compute, self._margin(self.failure))
+        self._brt_version = len(self._failure_times) - 1
+        self.brt_worker.submit(t, self.backend.compute, margin)
+
+    def staleness(self, t: float) -> float:
+        """How long the value in force has been older than the failure set [s] (0 when it is current)."""
+        if self._value_version == len(self._failure_times) - 1:
+            return 0.0
+        return t - self._failure_times[self._value_version + 1]
 
     def _poll_workers(self, t: float, step: int, writer: RunWriter) -> None:
         done = self.detector_worker.poll(t)
@@ -109,25 +131,32 @@ class Episode:
                 if update.changed is not None:
                     changed = int((update.failure != self.failure).sum())
                     self.failure = update.failure.copy()
+                    self._failure_times.append(t)
                     writer.scalar("update/changed_cells", changed, step)
                     writer.image("map/failure_set", map_image(self.spec, [(self.failure, (60, 60, 220))]), step)
                     if self.planner_uses_language:
                         ex.set_planner_map(self.planner, self.failure, self.spec, self.radius)
-                    if self.method.filtered and self.method.language:
+                    if self.method.filtered:
                         self._request_brt(t)
         done = self.brt_worker.poll(t)
         if done is not None:
+            record = {"requested_t": done.t, "published_t": None, "compute_s": done.seconds, "strategy": None,
+                      "error": None}
+            self.log["value_updates"].append(record)
             try:
                 if done.error is not None:
                     raise done.error
                 self.backend.publish(done.value)
+                self._value_version = self._brt_version
+                record.update(published_t=t, strategy=getattr(done.value, "strategy", None))
                 self.log["brt_update_s"].append(done.seconds)
                 writer.scalar("update/brt_s", done.seconds, step)
                 writer.scalar("update/brt_iterations", done.value.iterations, step)
                 writer.image("map/brt_slice", self._brt_image(), step)
             except Exception as e:          # keep the last valid value function, keep going
                 log.error("value update failed at t=%.1f (%s); keeping the previous value function", t, e)
-                self.log["errors"].append(f"brt t={t:.1f}: {e}")
+                self.log["errors"].append(f"brt t={t:.1f}: {type(e).__name__}: {e}")
+                record["error"] = f"{type(e).__name__}: {e}"
             if self.brt_pending:
                 self._request_brt(t)
 
@@ -191,7 +220,7 @@ class Episode:
                     while pending and pending[0][0] <= t + 1e-9:
                         self.predictor.command(pending.popleft()[1], t)
                     self._poll_workers(t, step, writer)
-                    if self.method.language and step % perceive_every == 0:
+                    if self.perceives and step % perceive_every == 0:
                         self._perceive(t)
                     state = torch.tensor(env.pose, dtype=torch.float32)
                     start = time.perf_counter()
@@ -209,7 +238,8 @@ class Episode:
                            "w": float(action[1]), "V": value, "filter_active": active,
                            "plan_time_s": end - start, "filter_time_s": end - filter_start,
                            "speed": float(action[0]), "in_collision": bool(obs.in_collision),
-                           "in_semantic": self._in_semantic(env.pose)}
+                           "in_semantic": self._in_semantic(env.pose), "value_staleness_s": self.staleness(t)}
+                    self.max_staleness = max(self.max_staleness, row["value_staleness_s"])
                     rows.append(row)
                     writer.step(step, row)
                     obs = env.step(action.numpy())
@@ -245,10 +275,15 @@ class Episode:
         semantic = self.failure & ~self.predictor.physical_source.occupied
         lang = self.method.language
         out = {"method": self.method.name, "scene": self.env.scene.name, "seed": int(self.cfg["seed"]),
-               "commands": [{"t": t, "text": text} for t, text in self.commands], "status": status,
+               "commands": [{"t": t, "text": text if isinstance(text, str) else repr(text)} for t, text in self.commands],
+               "command_messages": list(self.predictor.language.messages), "status": status,
                "complete": status == "complete", "steps": len(rows)}
         out.update(summarize(rows, self.env.scene.goal, reached, t_goal, self.method.filtered))
         out.update({"brt_update_s": self.log["brt_update_s"], "detector_s": self.log["detector_s"],
+                    "value_updates": self.log["value_updates"],
+                    "value_staleness_s": {"max": self.max_staleness, "final": self.staleness(rows[-1]["t"]) if rows else 0.0},
+                    "filter_level": None if self.filter is None else
+                    {"level_m": self.filter.level, "minimum_m": self.filter.minimum_level},
                     "iou": iou(semantic, self.truth.semantic) if lang else None,
                     "area_ratio": area_ratio(semantic, self.truth.semantic) if lang else None,
                     "errors": self.log["errors"]})

@@ -6,12 +6,15 @@
 * ``realtime`` (hardware): the job runs on a thread; its result is visible once it has finished.
 
 One job at a time per worker (a new request waits until the previous result is out); results are handed
-over whole (double buffering: the loop only ever sees completed results).
+over whole (double buffering: the loop only ever sees completed results). Every job runs on its own daemon
+thread with a wall-clock ``timeout``: a job that has not finished by then is reported as a
+:class:`TimeoutError` (the loop keeps what it had) and abandoned — its result, should it still come, is
+dropped, and the worker takes the next job on a fresh thread.
 """
 from __future__ import annotations
 
-import concurrent.futures
 import logging
+import threading
 import time
 from dataclasses import dataclass
 from typing import Any, Callable
@@ -30,62 +33,83 @@ class Completed:
     error: BaseException | None = None
 
 
-class Worker:
-    """A single-slot asynchronous worker (see the module docstring for the clocks)."""
+class _Job(threading.Thread):
+    """``fn(*args, **kwargs)`` on a daemon thread, recording its value or exception and its wall time."""
 
-    def __init__(self, name: str, clock: str = "fixed", latency: float = 0.0) -> None:
+    def __init__(self, name: str, fn: Callable, args, kwargs) -> None:
+        super().__init__(daemon=True, name=name)
+        self.fn, self.args, self.kwargs = fn, args, kwargs
+        self.value, self.error, self.seconds = None, None, 0.0
+        self.started = time.perf_counter()
+
+    def run(self) -> None:
+        try:
+            self.value = self.fn(*self.args, **self.kwargs)
+        except BaseException as e:              # reported, never lost
+            self.error = e
+        finally:
+            self.seconds = time.perf_counter() - self.started
+
+    def completed(self, name: str, t: float, timeout: float | None) -> Completed:
+        if self.is_alive():
+            return Completed(name, t, float(timeout), error=TimeoutError(
+                f"{name} update did not finish within {timeout:g} s; abandoned"))
+        return Completed(name, t, self.seconds, self.value, self.error)
+
+
+class Worker:
+    """A single-slot asynchronous worker (see the module docstring for the clocks).
+
+    Args:
+        name: what it computes (for messages).
+        clock: ``'fixed'``, ``'measured'`` or ``'realtime'``.
+        latency: the configured latency of the ``fixed`` clock [s of simulated time].
+        timeout: wall-clock seconds after which a job counts as failed (``None``: wait for ever).
+    """
+
+    def __init__(self, name: str, clock: str = "fixed", latency: float = 0.0, timeout: float | None = None) -> None:
         if clock not in ("fixed", "measured", "realtime"):
             raise ValueError(f"clock must be 'fixed', 'measured' or 'realtime', got {clock!r}")
-        self.name, self.clock, self.latency = name, clock, float(latency)
+        if timeout is not None and not timeout > 0:
+            raise ValueError(f"timeout must be positive or None, got {timeout!r}")
+        self.name, self.clock, self.latency, self.timeout = name, clock, float(latency), timeout
         self._pending: tuple[float, Completed] | None = None
-        self._future: concurrent.futures.Future | None = None
-        self._pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix=name) if clock == "realtime" else None
+        self._running: tuple[float, _Job] | None = None
 
     @property
     def busy(self) -> bool:
-        return self._pending is not None or self._future is not None
+        return self._pending is not None or self._running is not None
 
     def submit(self, t: float, fn: Callable, *args, **kwargs) -> bool:
         """Start ``fn(*args, **kwargs)`` requested at time ``t``; ``False`` if a job is still in flight."""
         if self.busy:
             return False
-        if self._pool is not None:
-            start = time.perf_counter()
-
-            def job():
-                try:
-                    return Completed(self.name, t, 0.0, fn(*args, **kwargs))
-                except BaseException as e:          # reported, never lost
-                    return Completed(self.name, t, 0.0, error=e)
-                finally:
-                    job.seconds = time.perf_counter() - start
-
-            self._future = self._pool.submit(job)
-            self._job = job
+        job = _Job(self.name, fn, args, kwargs)
+        job.start()
+        if self.clock == "realtime":
+            self._running = (t, job)
             return True
-        start = time.perf_counter()
-        try:
-            done = Completed(self.name, t, 0.0, fn(*args, **kwargs))
-        except Exception as e:
-            done = Completed(self.name, t, 0.0, error=e)
-        done.seconds = time.perf_counter() - start
+        job.join(self.timeout)
+        done = job.completed(self.name, t, self.timeout)
         delay = done.seconds if self.clock == "measured" else self.latency
         self._pending = (t + delay, done)
         return True
 
     def poll(self, t: float) -> Completed | None:
-        """The finished job whose result is visible at time ``t``, if any."""
-        if self._future is not None:
-            if not self._future.done():
+        """The finished (or timed-out) job whose result is visible at time ``t``, if any."""
+        if self._running is not None:
+            t_request, job = self._running
+            late = self.timeout is not None and time.perf_counter() - job.started > self.timeout
+            if job.is_alive() and not late:
                 return None
-            done, self._future = self._future.result(), None
-            done.seconds = getattr(self._job, "seconds", 0.0)
-            return done
+            self._running = None
+            return job.completed(self.name, t_request, self.timeout)
         if self._pending is not None and self._pending[0] <= t + 1e-9:
             done, self._pending = self._pending[1], None
             return done
         return None
 
     def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
+        """Wait for a job still running (up to its timeout); an abandoned one is left to its daemon thread."""
+        if self._running is not None:
+            self._running[1].join(self.timeout)

@@ -126,8 +126,8 @@ class SafetyFilter:
         arc = self.dynamics.hold(s[:, None, :].expand(*actions.shape[:-1], s.shape[-1]), actions, self.times)
         contact = (self.backend.margin(arc) - self._reach).amin(-1)
         successor = self.backend.value(arc[..., -1, None, :] + self._corners).amin(-1)
-        ninf = torch.tensor(float("-inf"))
-        return torch.nan_to_num(contact, nan=ninf), torch.nan_to_num(successor, nan=ninf)
+        ninf = float("-inf")
+        return torch.nan_to_num(contact, nan=ninf, neginf=ninf), torch.nan_to_num(successor, nan=ninf, neginf=ninf)
 
     def __call__(self, state: Tensor, nominal: Tensor) -> FilterDecision:
         s0 = torch.as_tensor(state, dtype=torch.float32)
