@@ -20,7 +20,7 @@ from safelang.maps import MapSpec, rasterize
 from safelang.perception.mapping import FloorPlan, OccupancyMapper
 from safelang.perception.predictor import ConstraintPredictor
 from safelang.safety.backends import GridBackend, NeuralBackend
-from safelang.safety.filter import SafetyFilter, discretisation_error, minimum_level
+from safelang.safety.filter import HoldCheck, SafetyFilter, discretisation_error
 from safelang.sim import SimEnv, load_scene
 from safelang.sim.robot import ROBOT_RADIUS
 from solvers.costs import build_cost
@@ -88,11 +88,15 @@ def make_backend(cfg, spec: MapSpec):
     """The value backend of ``brt``: ``grid`` (HJI solver) or ``neural`` (DeepReach-style, fine-tuned)."""
     b = cfg["brt"]
     grid = spec.solver_grid(int(b["theta_cells"]))
+    sampled = b.get("sampled_data") or {}
+    hold = hold_check(cfg) if sampled.get("enabled", True) else None
     if b["backend"] == "grid":
-        return GridBackend(reach_dynamics(cfg), grid, **dict(b["settings"]))
+        return GridBackend(reach_dynamics(cfg), grid, hold=hold, level=cfg["filter"]["level"],
+                           correction_band=float(sampled.get("band", 0.3)), **dict(b["settings"]))
     if b["backend"] == "neural":
         return NeuralBackend(reach_dynamics(cfg), grid, dict(b["network"]), dict(b["training"]), dict(b["finetune"]),
-                             dict(b["calibration"]), seed=int(cfg["seed"]), checkpoint=b.get("checkpoint"))
+                             dict(b["calibration"]), seed=int(cfg["seed"]), checkpoint=b.get("checkpoint"), hold=hold,
+                             level=cfg["filter"]["level"], correction_band=float(sampled.get("band", float("inf"))))
     raise ValueError(f"brt={b['backend']!r} is not available; choose from ['grid', 'neural']")
 
 
@@ -144,8 +148,12 @@ def margin_error(cfg) -> float:
 
 def filter_minimum_level(cfg) -> float:
     """The smallest sound ``filter.level`` for this config [m] (:func:`safelang.safety.filter.minimum_level`)."""
-    f = cfg["filter"]
-    return minimum_level(reach_dynamics(cfg), cfg["sim"]["dt"], int(f.get("substeps", 8)), margin_error(cfg))
+    return hold_check(cfg).minimum_level
+
+
+def hold_check(cfg) -> HoldCheck:
+    """The tests of a held action at the config's control period (:class:`~safelang.safety.filter.HoldCheck`)."""
+    return HoldCheck(reach_dynamics(cfg), cfg["sim"]["dt"], int(cfg["filter"].get("substeps", 8)), margin_error(cfg))
 
 
 def make_filter(cfg, backend) -> SafetyFilter:

@@ -102,6 +102,36 @@ class Grid:
                 out[..., d] = s[..., d].clamp(self.lo[d], self.hi[d])
         return out
 
+    def stencil(self, s: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """Multilinear interpolation stencils of states ``(..., ndim)``: flat node indices ``(P, 2^ndim)``,
+        weights ``(P, 2^ndim)`` and ``inside`` ``(P,)`` (``P`` = the batch size). ``values.reshape(-1)[index]``
+        times the weights, summed, interpolates; reusing a stencil makes repeated lookups at fixed states cheap."""
+        flat_s = s.reshape(-1, self.ndim)
+        inside = self.contains(flat_s)
+        pos = self.position(torch.nan_to_num(flat_s))
+        lower, frac = [], []
+        for d in range(self.ndim):
+            i0 = torch.floor(pos[:, d])
+            if d not in self.periodic_dims:
+                i0 = i0.clamp(0, self.shape[d] - 2)
+            lower.append(i0.long())
+            frac.append((pos[:, d] - i0).clamp(0.0, 1.0))
+        strides = [math.prod(self.shape[d + 1:]) for d in range(self.ndim)]
+        index, weight = [], []
+        for corner in range(2 ** self.ndim):
+            flat_index = torch.zeros_like(lower[0])
+            w = torch.ones_like(frac[0])
+            for d in range(self.ndim):
+                bit = (corner >> d) & 1
+                idx = lower[d] + bit
+                if d in self.periodic_dims:
+                    idx = torch.remainder(idx, self.shape[d])
+                flat_index = flat_index + idx * strides[d]
+                w = w * (frac[d] if bit else 1.0 - frac[d])
+            index.append(flat_index)
+            weight.append(w)
+        return torch.stack(index, -1), torch.stack(weight, -1), inside
+
     def interpolate(self, values: Tensor, s: Tensor, outside: float = float("nan")) -> Tensor:
         """Multilinear interpolation of grid ``values`` ``(*shape, *extra)`` at states ``(..., ndim)``.
 
@@ -112,33 +142,11 @@ class Grid:
             raise ValueError(f"values of shape {tuple(values.shape)} do not start with the grid shape {self.shape}")
         s = s.to(values.dtype)
         batch, extra = s.shape[:-1], values.shape[self.ndim:]
-        flat_s = s.reshape(-1, self.ndim)
-        inside = self.contains(flat_s)
-        pos = self.position(torch.nan_to_num(flat_s))
-        lower, frac = [], []
-        for d in range(self.ndim):
-            n = self.shape[d]
-            p = pos[:, d]
-            i0 = torch.floor(p)
-            if d not in self.periodic_dims:
-                i0 = i0.clamp(0, n - 2)
-            lower.append(i0.long())
-            frac.append((p - i0).clamp(0.0, 1.0))
+        index, weight, inside = self.stencil(s)
         table = values.reshape(-1, *extra)
-        strides = [math.prod(self.shape[d + 1:]) for d in range(self.ndim)]
-        out = torch.zeros((flat_s.shape[0], *extra), dtype=values.dtype, device=values.device)
-        for corner in range(2 ** self.ndim):
-            flat_index = torch.zeros_like(lower[0])
-            weight = torch.ones_like(frac[0])
-            for d in range(self.ndim):
-                bit = (corner >> d) & 1
-                idx = lower[d] + bit
-                if d in self.periodic_dims:
-                    idx = torch.remainder(idx, self.shape[d])
-                flat_index = flat_index + idx * strides[d]
-                weight = weight * (frac[d] if bit else 1.0 - frac[d])
-            out = out + weight.reshape(-1, *([1] * len(extra))) * table[flat_index]
-        out = torch.where(inside.reshape(-1, *([1] * len(extra))), out, torch.full_like(out, outside))
+        pad = (1,) * len(extra)
+        out = (table[index] * weight.reshape(*weight.shape, *pad)).sum(1)
+        out = torch.where(inside.reshape(-1, *pad), out, torch.full_like(out, outside))
         return out.reshape(tuple(batch) + tuple(extra))
 
 

@@ -64,7 +64,8 @@ def test_staleness_is_zero_once_the_value_catches_up(tmp_path):
 @pytest.mark.parametrize("override,message", [
     ("seed=1.5", "seed=1.5: must be a non-negative integer"),
     ("seed=abc", "seed='abc': must be a non-negative integer"),
-    ("brt.checkpoint=/nonexistent/neural_value.pt", "brt.checkpoint='/nonexistent/neural_value.pt': no such file"),
+    ("brt=neural brt.checkpoint=/nonexistent/neural_value.pt",
+     "brt.checkpoint='/nonexistent/neural_value.pt': no such file"),
     ("brt.settings.scheme=weno7", "brt.settings.scheme='weno7': choose from"),
     ("filter.level=-5", "filter.level=-5: must be > 0"),
     ("planner.temperature=0", "planner.temperature=0: must be > 0"),
@@ -78,14 +79,14 @@ def test_staleness_is_zero_once_the_value_catches_up(tmp_path):
 ])
 def test_bad_config_values_get_one_line_errors(override, message):
     with pytest.raises(ConfigError) as err:
-        validate(compose(override))
+        validate(compose(*override.split()))
     assert message in str(err.value) and "\n" not in str(err.value)
 
 
 @pytest.mark.parametrize("override,message", [("seed=1.5", "error: seed=1.5: must be a non-negative integer"),
-                                              ("brt.checkpoint=/nonexistent.pt", "error: brt.checkpoint=")])
+                                              ("brt=neural brt.checkpoint=/nonexistent.pt", "error: brt.checkpoint=")])
 def test_the_cli_turns_bad_values_into_exit_code_2(override, message):
-    proc = cli(override)
+    proc = cli(*override.split())
     assert proc.returncode == 2 and message in proc.stderr and "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
 

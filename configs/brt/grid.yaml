@@ -13,3 +13,6 @@ settings:
   margin_cap: 0.5          # exact for every level below the cap; the filter acts near 0.1
   local: true              # warm starts recompute a growing window around the change
   compile: false           # torch.compile the RK step (faster repeated solves, seconds to compile)
+sampled_data:              # correct the solution to the value of the held-action (10 Hz) game near the filter level
+  enabled: true
+  band: 0.3                # m above filter.level: the nodes corrected (the rest do not change what the filter does)

@@ -183,7 +183,8 @@ class Episode:
         if self.backend is None or not self.backend.ready:
             return None
         k = int(round((theta + np.pi) / (2 * np.pi) * self.backend.grid.shape[2])) % self.backend.grid.shape[2]
-        return (self.backend.result.values[..., k] <= 0).numpy()
+        values = self.backend.values if hasattr(self.backend, "values") else self.backend.result.values
+        return (values[..., k] <= 0).numpy()
 
     def _brt_image(self):
         s = self._brt_slice(float(self.env.pose[2]))

@@ -6,14 +6,18 @@
 * ``realtime`` (hardware): the job runs on a thread; its result is visible once it has finished.
 
 One job at a time per worker (a new request waits until the previous result is out); results are handed
-over whole (double buffering: the loop only ever sees completed results). Every job runs on its own daemon
-thread with a wall-clock ``timeout``: a job that has not finished by then is reported as a
-:class:`TimeoutError` (the loop keeps what it had) and abandoned — its result, should it still come, is
-dropped, and the worker takes the next job on a fresh thread.
+over whole (double buffering: the loop only ever sees completed results). A job that has not finished within
+its wall-clock ``timeout`` is reported as a :class:`TimeoutError` and the loop keeps what it had. Under the
+realtime clock the job runs on a daemon thread and is abandoned (its result, should it still come, is
+dropped; the next job gets a fresh thread). Under the simulation clocks it runs on the calling thread — torch's
+OpenMP pools make small-tensor solves several times slower on a second thread — and the timeout is a
+``SIGALRM`` that interrupts it (on the main thread of a POSIX system; elsewhere there is no timeout).
 """
 from __future__ import annotations
 
+import contextlib
 import logging
+import signal
 import threading
 import time
 from dataclasses import dataclass
@@ -57,6 +61,27 @@ class _Job(threading.Thread):
         return Completed(name, t, self.seconds, self.value, self.error)
 
 
+@contextlib.contextmanager
+def _deadline(seconds: float | None, name: str):
+    """Raise :class:`TimeoutError` in the calling (main) thread after ``seconds`` of wall time."""
+    usable = (seconds is not None and hasattr(signal, "SIGALRM")
+              and threading.current_thread() is threading.main_thread())
+    if not usable:
+        yield
+        return
+
+    def expire(signum, frame):
+        raise TimeoutError(f"{name} update did not finish within {seconds:g} s; abandoned")
+
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
 class Worker:
     """A single-slot asynchronous worker (see the module docstring for the clocks).
 
@@ -84,13 +109,18 @@ class Worker:
         """Start ``fn(*args, **kwargs)`` requested at time ``t``; ``False`` if a job is still in flight."""
         if self.busy:
             return False
-        job = _Job(self.name, fn, args, kwargs)
-        job.start()
         if self.clock == "realtime":
+            job = _Job(self.name, fn, args, kwargs)
+            job.start()
             self._running = (t, job)
             return True
-        job.join(self.timeout)
-        done = job.completed(self.name, t, self.timeout)
+        start = time.perf_counter()
+        try:
+            with _deadline(self.timeout, self.name):
+                done = Completed(self.name, t, 0.0, fn(*args, **kwargs))
+        except Exception as e:                  # reported, never lost (a timeout included)
+            done = Completed(self.name, t, 0.0, error=e)
+        done.seconds = time.perf_counter() - start
         delay = done.seconds if self.clock == "measured" else self.latency
         self._pending = (t + delay, done)
         return True

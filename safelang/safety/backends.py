@@ -20,8 +20,9 @@ import torch
 from torch import Tensor
 
 from solvers.dynamics import ControlAffineDynamics
-from solvers.grid import Grid
+from solvers.grid import Grid, broadcast_margin
 from solvers.hji import HJISolver, SolveResult, ValueGrid
+from solvers.hji.sampled import SampledDataResult, sampled_data_value
 
 log = logging.getLogger(__name__)
 
@@ -91,36 +92,84 @@ class _KnownFailureSet:
         return self._guard(s, self._in_force(s))
 
 
+def correct_for_hold(values: Tensor, grid: Grid, dynamics, hold, level: float, band: float, margin: Tensor,
+                     init: Tensor | None = None) -> SampledDataResult:
+    """``values`` lowered to the value of the held-action game for the filter's ``hold`` (a
+    :class:`~safelang.safety.filter.HoldCheck`) and ``level``, on the nodes with ``0 < V ≤ level + band``
+    (:func:`solvers.hji.sampled.sampled_data_value`); ``margin`` is the failure margin the values are for."""
+    g = MarginQuery(grid, margin)
+    floor = float(values.min())
+    result = sampled_data_value(values, grid, dynamics.hold, hold.bang_bang_actions(), hold.dt, hold.corners,
+                                lambda s, a: hold.contact(g, s, a).clamp(min=floor), hold.threshold, level,
+                                band=(0.0, level + band), init=init)
+    result.values = result.values.clamp(min=floor)
+    return result
+
+
+@dataclass
+class GridValue:
+    """A grid update ready to publish: the solver's ``result`` (kept for the next warm start) and the
+    ``values`` the filter will use — the sampled-data correction of ``result.values`` when enabled."""
+
+    result: SolveResult
+    values: Tensor
+    correction: SampledDataResult | None = None
+
+    @property
+    def iterations(self) -> int:
+        return self.result.iterations
+
+    @property
+    def strategy(self) -> str:
+        return self.result.strategy
+
+
 class GridBackend(_KnownFailureSet):
     """The grid HJI solver behind :class:`ValueBackend`: warm starts and local updates between calls.
 
     Args:
         dynamics: the reachability model (with the disturbance bound).
         grid: the solver grid (one node per map cell, see :meth:`safelang.maps.MapSpec.solver_grid`).
+        hold: the filter's :class:`~safelang.safety.filter.HoldCheck`; with it, each solution is corrected to
+            the value of the sampled-data system (:func:`solvers.hji.sampled.sampled_data_value`) for ``level``
+            on the band ``(0, level + correction_band]``. ``None`` publishes the continuous-time value as it is.
         settings: :class:`~solvers.hji.HJISolver` keyword arguments.
     """
 
-    def __init__(self, dynamics: ControlAffineDynamics, grid: Grid, **settings) -> None:
+    def __init__(self, dynamics: ControlAffineDynamics, grid: Grid, hold=None, level: float = 0.1,
+                 correction_band: float = 0.3, **settings) -> None:
         self.dynamics, self.grid = dynamics, grid
         self.solver = HJISolver(dynamics, grid, **settings)
+        self.hold, self.level, self.correction_band = hold, float(level), float(correction_band)
         self.result: SolveResult | None = None
+        self.values: Tensor | None = None
         self._query: ValueGrid | None = None
 
     @property
     def ready(self) -> bool:
         return self._query is not None
 
-    def compute(self, margin: Tensor) -> SolveResult:
-        """Solve (warm or local from the last valid result); raises on failure. Pure with respect to the
-        published state, so it can run on a worker thread; :meth:`publish` swaps the result in."""
-        return self.solver.solve(margin, init=self.result)
+    def compute(self, margin: Tensor) -> GridValue:
+        """Solve (warm or local from the last valid result) and correct for the hold; raises on failure.
+        Pure with respect to the published state, so it can run on a worker thread; :meth:`publish` swaps
+        the result in."""
+        result = self.solver.solve(margin, init=self.result)
+        if self.hold is None:
+            return GridValue(result, result.values)
+        if result.strategy == "unchanged" and self.values is not None:
+            return GridValue(result, self.values)
+        correction = correct_for_hold(result.values, self.grid, self.dynamics, self.hold, self.level,
+                                      self.correction_band, result.margin,
+                                      init=self.values if result.strategy in ("warm", "local") else None)
+        return GridValue(result, correction.values, correction)
 
-    def publish(self, result: SolveResult) -> None:
-        """Make ``result`` the value function in force (checked: NaN values are rejected)."""
-        if not torch.isfinite(result.values).all():
+    def publish(self, update: GridValue) -> None:
+        """Make ``update`` the value function in force (checked: NaN values are rejected)."""
+        if not torch.isfinite(update.values).all():
             raise ValueError("value update produced NaN/inf values")
-        self.result, self._query = result, ValueGrid(self.grid, result.values, self.solver.settings.scheme)
-        self._published(result.margin)
+        self.result, self.values = update.result, update.values
+        self._query = ValueGrid(self.grid, update.values, self.solver.settings.scheme)
+        self._published(update.result.margin)
 
     def _capped(self, margin: Tensor) -> Tensor:
         return self.solver.prepare_margin(margin)[..., 0]
@@ -169,6 +218,7 @@ class NeuralResult:
     seconds: float
     strategy: str = "fine-tune"
     margin: Tensor | None = None          # the margin it was trained for (what the next update compares)
+    correction: SampledDataResult | None = None   # the held-action verification of the grid values
 
 
 class NeuralBackend(_KnownFailureSet):
@@ -181,10 +231,16 @@ class NeuralBackend(_KnownFailureSet):
     the smallest shift for which the share of those states that still reach the failure set is at most
     ``false_safe_bound``. Queries return ``min(V_θ − δ, g)``: the true value never exceeds the margin, so a
     network that has not yet caught up with a new constraint can never call a state in it safe.
+
+    With ``hold`` (the filter's :class:`~safelang.safety.filter.HoldCheck`) the network is not trusted
+    blindly: its values on the grid nodes are lowered to the value of the held-action game
+    (:func:`correct_for_hold`, on every node with ``V > 0`` unless ``correction_band`` says otherwise), and the
+    queries interpolate those verified values.
     """
 
     def __init__(self, dynamics: ControlAffineDynamics, grid: Grid, network: dict, training: dict,
-                 finetune: dict, calibration: dict, seed: int = 0, checkpoint: str | None = None) -> None:
+                 finetune: dict, calibration: dict, seed: int = 0, checkpoint: str | None = None, hold=None,
+                 level: float = 0.1, correction_band: float = float("inf")) -> None:
         from models.neural_value import NeuralValue
         from train.deepreach import TrainSettings
 
@@ -201,6 +257,8 @@ class NeuralBackend(_KnownFailureSet):
         self._query = None
         self.delta = 0.0
         self.pretrained = False
+        self.hold, self.level, self.correction_band = hold, float(level), float(correction_band)
+        self._verified: ValueGrid | None = None
         if checkpoint:                      # weights from `python -m train.deepreach`: the first update fine-tunes
             self.model.load_state_dict(torch.load(checkpoint, map_location="cpu"))
             self.pretrained = True
@@ -240,8 +298,14 @@ class NeuralBackend(_KnownFailureSet):
         with torch.no_grad():
             states = self.grid.states.reshape(-1, 3)
             values = torch.cat([model(torch.full((len(c),), model.tau_max), c) for c in states.split(65536)])
-        return NeuralResult(model, optimizer, delta, false_safe, unsafe, values.reshape(self.grid.shape) - delta,
-                            history.steps, time.perf_counter() - start, margin=margin)
+        values = torch.minimum(values.reshape(self.grid.shape) - delta, broadcast_margin(margin, self.grid))
+        correction = None
+        if self.hold is not None:
+            correction = correct_for_hold(values, self.grid, self.dynamics, self.hold, self.level,
+                                          self.correction_band, margin)
+            values = correction.values
+        return NeuralResult(model, optimizer, delta, false_safe, unsafe, values, history.steps,
+                            time.perf_counter() - start, margin=margin, correction=correction)
 
     def _calibrate(self, model, margin) -> tuple[float, float, float]:
         """Rollout-based level shift (see the class docstring); returns (δ, false-safe rate, unsafe share)."""
@@ -280,8 +344,7 @@ class NeuralBackend(_KnownFailureSet):
         self.result, self._optimizer, self._margin = result, result.optimizer, result.margin
         self._query, self.delta = result.model, result.delta
         self._field = MarginField(self.grid, result.margin)
-        g = result.margin if result.margin.ndim == 3 else result.margin[..., None].expand(self.grid.shape)
-        result.values = torch.minimum(result.values, g)
+        self._verified = ValueGrid(self.grid, result.values) if result.correction is not None else None
         self._published(result.margin)
 
     def _net_or_margin(self, s: Tensor) -> tuple[Tensor, Tensor]:
@@ -304,6 +367,8 @@ class NeuralBackend(_KnownFailureSet):
         if self._query is None:
             return torch.full(s.shape[:-1], float("-inf"))
         s = torch.as_tensor(s, dtype=torch.float32)
+        if self._verified is not None:
+            return self._guard(s, self._verified.value(s))
         v, _ = self._net_or_margin(s)
         return self._guard(s, torch.where(self.grid.contains(s), v, torch.full_like(v, float("-inf"))))
 
@@ -311,6 +376,8 @@ class NeuralBackend(_KnownFailureSet):
         if self._query is None:
             return torch.full(s.shape, float("nan"))
         s = torch.as_tensor(s, dtype=torch.float32)
+        if self._verified is not None:
+            return self._verified.gradient(s)
         _, from_net = self._net_or_margin(s)
         x = torch.nan_to_num(s).detach().requires_grad_(True)
         with torch.enable_grad():

@@ -72,6 +72,51 @@ def minimum_level(dynamics: Unicycle3D, dt: float, substeps: int, margin_error: 
     return contact_threshold(dynamics, dt, substeps, margin_error) + (math.sqrt(2) * slow + dist) * dt
 
 
+class HoldCheck:
+    """The two tests of a held action (module docstring), independent of where ``g`` and ``V`` come from.
+
+    Args:
+        dynamics: the model (:class:`~solvers.dynamics.Unicycle3D`: ``hold`` and ``disturbance_reach``).
+        dt: the control period the action is held for [s].
+        substeps: samples of each held arc for test (A).
+        margin_error: the margin's :func:`discretisation_error` [m].
+    """
+
+    def __init__(self, dynamics: Unicycle3D, dt: float, substeps: int = 8, margin_error: float = 0.0) -> None:
+        if not dt > 0 or substeps < 1:
+            raise ValueError(f"a held action needs dt > 0 and substeps >= 1, got dt={dt}, substeps={substeps}")
+        self.dynamics, self.dt = dynamics, float(dt)
+        self.threshold = contact_threshold(dynamics, dt, substeps, margin_error)
+        self.minimum_level = minimum_level(dynamics, dt, substeps, margin_error)
+        self.times = dt * torch.arange(1, substeps + 1, dtype=torch.float32) / substeps
+        self._reach = torch.tensor([math.hypot(*dynamics.disturbance_reach(float(t))) for t in self.times])
+        rx, ry, _ = dynamics.disturbance_reach(dt)
+        self.corners = torch.tensor([[sx * rx, sy * ry, 0.0] for sx in (-1, 1) for sy in (-1, 1)])
+
+    def contact(self, margin, s: Tensor, actions: Tensor) -> Tensor:
+        """Test (A)'s bound ``(B, C)`` [m] for states ``(B, 3)`` and actions ``(B, C, 2)``: the smallest
+        ``g(arc(t_j)) − ‖reach(t_j)‖`` over the hold (compare with :attr:`threshold`); NaN is ``-inf``."""
+        arc = self.dynamics.hold(s[:, None, :].expand(*actions.shape[:-1], s.shape[-1]), actions,
+                                 self.times.to(s.dtype))
+        return _no_nan((margin(arc) - self._reach.to(s.dtype)).amin(-1))
+
+    def successor(self, value, s: Tensor, actions: Tensor) -> Tensor:
+        """Test (B)'s bound ``(B, C)`` [m]: the smallest value at the corners of the successor's disturbance
+        box (compare with the level); NaN is ``-inf``."""
+        end = self.dynamics.hold(s[:, None, :].expand(*actions.shape[:-1], s.shape[-1]), actions,
+                                 torch.tensor([self.dt], dtype=s.dtype))
+        return _no_nan(value(end + self.corners.to(s.dtype)).amin(-1))
+
+    def bang_bang_actions(self) -> Tensor:
+        """``(6, 2)``: slowest and fastest speed × full left, straight, full right."""
+        lo, hi = self.dynamics.control_lo.float(), self.dynamics.control_hi.float()
+        return torch.tensor([[v, w] for v in (float(lo[0]), float(hi[0])) for w in (float(lo[1]), 0.0, float(hi[1]))])
+
+
+def _no_nan(x: Tensor) -> Tensor:
+    return torch.nan_to_num(x, nan=float("-inf"), neginf=float("-inf"))
+
+
 @dataclass
 class FilterDecision:
     action: Tensor          # (..., m) the action to apply
@@ -97,18 +142,12 @@ class SafetyFilter:
                  margin_error: float = 0.0, candidates: int = 11, substeps: int = 8) -> None:
         if mode not in ("switch", "closest"):
             raise ValueError(f"filter mode must be 'switch' or 'closest', got {mode!r}")
-        if not dt > 0 or substeps < 1:
-            raise ValueError(f"the filter needs dt > 0 and substeps >= 1, got dt={dt}, substeps={substeps}")
         self.backend, self.dynamics, self.level, self.mode, self.dt = backend, dynamics, float(level), mode, float(dt)
-        self.threshold = contact_threshold(dynamics, dt, substeps, margin_error)
-        self.minimum_level = minimum_level(dynamics, dt, substeps, margin_error)
+        self.check = HoldCheck(dynamics, dt, substeps, margin_error)
+        self.threshold, self.minimum_level = self.check.threshold, self.check.minimum_level
         if self.level < self.minimum_level:
             raise ValueError(f"filter level {self.level:.3f} m is below the sound minimum {self.minimum_level:.3f} m "
                              f"for dt={dt} s and a margin error of {margin_error:.3f} m")
-        self.times = dt * torch.arange(1, substeps + 1, dtype=torch.float32) / substeps
-        self._reach = torch.tensor([math.hypot(*dynamics.disturbance_reach(float(t))) for t in self.times])
-        rx, ry, _ = dynamics.disturbance_reach(dt)
-        self._corners = torch.tensor([[sx * rx, sy * ry, 0.0] for sx in (-1, 1) for sy in (-1, 1)])
         lo, hi = dynamics.control_lo.float(), dynamics.control_hi.float()
         axes = [torch.linspace(float(l), float(h), candidates) for l, h in zip(lo, hi)]
         self._lattice = torch.stack(torch.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(axes))
@@ -119,15 +158,9 @@ class SafetyFilter:
         return torch.where((lo <= 0) & (hi >= 0), torch.zeros_like(lo), lo)
 
     def certify(self, s: Tensor, actions: Tensor) -> tuple[Tensor, Tensor]:
-        """Bounds for holding each action: states ``(B, 3)``, actions ``(B, C, 2)`` → ``(contact, successor)``,
-        each ``(B, C)``: the lower bound on the clearance during the hold (test (A), compare with
-        :attr:`threshold`) and the worst corner value of the successor box (test (B), compare with ``level``).
-        NaN bounds are ``-inf``."""
-        arc = self.dynamics.hold(s[:, None, :].expand(*actions.shape[:-1], s.shape[-1]), actions, self.times)
-        contact = (self.backend.margin(arc) - self._reach).amin(-1)
-        successor = self.backend.value(arc[..., -1, None, :] + self._corners).amin(-1)
-        ninf = float("-inf")
-        return torch.nan_to_num(contact, nan=ninf, neginf=ninf), torch.nan_to_num(successor, nan=ninf, neginf=ninf)
+        """``(contact, successor)`` bounds ``(B, C)`` of holding actions ``(B, C, 2)`` from states ``(B, 3)``
+        (:class:`HoldCheck`), with the backend's margin and value."""
+        return self.check.contact(self.backend.margin, s, actions), self.check.successor(self.backend.value, s, actions)
 
     def __call__(self, state: Tensor, nominal: Tensor) -> FilterDecision:
         s0 = torch.as_tensor(state, dtype=torch.float32)
@@ -153,8 +186,7 @@ class SafetyFilter:
         cand = torch.cat([self._lattice.expand(len(s), -1, -1), optimal[:, None], fallback[:, None]], 1)
         contact, successor = self.certify(s, cand)
         passes = contact > self.threshold
-        ninf = torch.tensor(float("-inf"))
-        score = torch.where(passes, successor, ninf)
+        score = torch.where(passes, successor, torch.tensor(float("-inf")))
         # no action passes (A): the best contact bound; none finite either: the fallback (last candidate)
         score = torch.where(passes.any(-1, keepdim=True), score, contact)
         best = torch.where(torch.isfinite(score).any(-1), score.argmax(-1), cand.shape[1] - 1)
