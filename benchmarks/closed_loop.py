@@ -16,7 +16,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from safelang.run import CONFIG_DIR, run  # noqa: E402
+from safelang.config import compose  # noqa: E402
+from safelang.run import run  # noqa: E402
 
 PAPER = {  # Table I of the paper: plan time [s] (± std), cost to goal, abides F*, filter active
     ("sim_home_gym", "plan_slam"): ("0.033 (±0.011)", "1.83", "no", "N/A"),
@@ -28,14 +29,6 @@ PAPER = {  # Table I of the paper: plan time [s] (± std), cost to goal, abides 
     ("sim_hallway", "plan_lang"): ("0.056 (±0.055)", "3.19", "no", "N/A"),
     ("sim_hallway", "safe_lang"): ("0.172 (±0.099)", "4.06", "yes", "61.67%"),
 }
-
-
-def compose(overrides):
-    from hydra import compose as hydra_compose, initialize_config_dir
-    from omegaconf import OmegaConf
-
-    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
-        return OmegaConf.to_container(hydra_compose("main", overrides=overrides), resolve=True)
 
 
 def main(argv=None):
@@ -51,8 +44,8 @@ def main(argv=None):
         for method in args.methods.split(","):
             runs = []
             for seed in (int(s) for s in args.seeds.split(",")):
-                cfg = compose([f"config={scene}", f"method={method}", f"seed={seed}", "output.progress=false",
-                               *overrides])
+                cfg = compose(f"config={scene}", f"method={method}", f"seed={seed}", "output.progress=false",
+                              *overrides)
                 runs.append(run(cfg, args.out / f"{scene}_{method}_s{seed}"))
             plan = [r["plan_time_s"]["mean"] for r in runs]
             active = [r["filter_active_frac"] for r in runs if r["filter_active_frac"] is not None]

@@ -30,6 +30,7 @@ def run(cfg: dict, out_dir: str | Path) -> dict:
     from safelang.runtime.loop import Episode
 
     from models.hub import ModelUnavailableError
+    from safelang.telemetry import write_json
 
     validate(cfg)
     out = Path(out_dir)
@@ -41,8 +42,13 @@ def run(cfg: dict, out_dir: str | Path) -> dict:
     torch.manual_seed(int(cfg["seed"]))
     try:
         episode = Episode(cfg, out)
-    except (ModelUnavailableError, FileNotFoundError) as e:     # set-up input that is not there: say what
-        raise ConfigError(" ".join(str(e).split())) from e
+    except BaseException as e:              # nothing ran; say so in results.json, then report
+        write_json(out / "results.json", {
+            "method": cfg["method"]["name"], "scene": cfg["scene"], "seed": int(cfg["seed"]), "steps": 0,
+            "status": f"failed during set-up: {type(e).__name__}: {' '.join(str(e).split())}", "complete": False})
+        if isinstance(e, (ModelUnavailableError, FileNotFoundError)):   # set-up input that is not there
+            raise ConfigError(" ".join(str(e).split())) from e
+        raise
     progress = bool(cfg["output"].get("progress", False)) and sys.stderr.isatty()
     if cfg["output"].get("profile"):
         from torch.profiler import ProfilerActivity, profile, tensorboard_trace_handler

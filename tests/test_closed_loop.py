@@ -8,19 +8,15 @@ import numpy as np
 import pytest
 import torch
 
-from safelang.run import CONFIG_DIR, run
+from safelang.config import compose as compose_config
+from safelang.run import run
 
 FAST = ["map.resolution=0.1", "brt.theta_cells=24", "planner.num_samples=512", "output.tensorboard=false",
         "output.progress=false"]
 
 
 def compose(*overrides):
-    from hydra import compose as hydra_compose, initialize_config_dir
-    from omegaconf import OmegaConf
-
-    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
-        cfg = hydra_compose("main", overrides=[*FAST, *overrides])
-    return OmegaConf.to_container(cfg, resolve=True)
+    return compose_config(*FAST, *overrides)
 
 
 @pytest.fixture(scope="module")

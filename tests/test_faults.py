@@ -175,3 +175,16 @@ def test_owlv2_hub_id_without_network_or_offline_variable_fails_within_10_s(tmp_
     name, seconds = proc.stdout.splitlines()[0].split()
     assert name == "ModelUnavailableError" and float(seconds) < 10
     assert "cannot be reached" in proc.stdout and "save_pretrained" in proc.stdout
+
+
+def test_a_failure_while_the_episode_is_built_still_writes_results(tmp_path, monkeypatch):
+    from safelang.sim.env import SimEnv
+
+    def broken(self, *a, **k):
+        raise RuntimeError("no EGL display")
+
+    monkeypatch.setattr(SimEnv, "__init__", broken)
+    with pytest.raises(RuntimeError, match="no EGL display"):
+        run(compose("config=sim_hallway", *FAST), tmp_path)
+    partial = json.loads((tmp_path / "results.json").read_text())
+    assert not partial["complete"] and "no EGL display" in partial["status"] and partial["steps"] == 0

@@ -110,8 +110,9 @@ class Episode:
         self.brt_worker.submit(t, self.backend.compute, margin)
 
     def staleness(self, t: float) -> float:
-        """How long the value in force has been older than the failure set [s] (0 when it is current)."""
-        if self._value_version == len(self._failure_times) - 1:
+        """How long the value in force has been older than the failure set [s] (0 when it is current or
+        when no filter uses it)."""
+        if self.filter is None or self._value_version == len(self._failure_times) - 1:
             return 0.0
         return t - self._failure_times[self._value_version + 1]
 
@@ -183,8 +184,7 @@ class Episode:
         if self.backend is None or not self.backend.ready:
             return None
         k = int(round((theta + np.pi) / (2 * np.pi) * self.backend.grid.shape[2])) % self.backend.grid.shape[2]
-        values = self.backend.values if hasattr(self.backend, "values") else self.backend.result.values
-        return (values[..., k] <= 0).numpy()
+        return (self.backend.values[..., k] <= 0).numpy()
 
     def _brt_image(self):
         s = self._brt_slice(float(self.env.pose[2]))

@@ -267,6 +267,11 @@ class NeuralBackend(_KnownFailureSet):
     def ready(self) -> bool:
         return self._query is not None
 
+    @property
+    def values(self) -> Tensor | None:
+        """The published value on the grid nodes (verified when ``hold`` is set), for plots."""
+        return None if self.result is None else self.result.values
+
     def compute(self, margin: Tensor) -> NeuralResult:
         from dataclasses import replace
 
