@@ -3,6 +3,7 @@ import json
 import math
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -193,6 +194,7 @@ def test_realtime_clock_runs_workers_on_threads(tmp_path):
     assert done.error is None and done.value != threading.get_ident()
     results = run(compose("config=sim_hallway", "latency.clock=realtime", "sim.max_time=1.5"), tmp_path)
     assert results["complete"] and results["steps"] == 15
+    assert results["detector_s"] and results["iou"] is not None and results["iou"] > 0   # a result arrived
 
 
 def test_fixed_clock_publishes_after_the_configured_latency():
@@ -203,6 +205,11 @@ def test_fixed_clock_publishes_after_the_configured_latency():
     assert worker.poll(1.2) is None
     done = worker.poll(1.3)
     assert done.value == 42 and done.t == 1.0 and not worker.busy
+    measured = Worker("probe", clock="measured")
+    measured.submit(2.0, lambda: time.sleep(0.2) or 7)
+    assert measured.poll(2.1) is None                    # not the configured latency: the measured 0.2 s
+    done = measured.poll(3.0)
+    assert done.value == 7 and done.seconds >= 0.2
     failing = Worker("probe", clock="measured")
     failing.submit(0.0, lambda: 1 / 0)
     assert isinstance(failing.poll(10.0).error, ZeroDivisionError)

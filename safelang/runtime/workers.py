@@ -9,7 +9,8 @@ One job at a time per worker (a new request waits until the previous result is o
 over whole (double buffering: the loop only ever sees completed results). A job that has not finished within
 its wall-clock ``timeout`` is reported as a :class:`TimeoutError` and the loop keeps what it had. Under the
 realtime clock the job runs on a daemon thread and is abandoned (its result, should it still come, is
-dropped; the next job gets a fresh thread). Under the simulation clocks it runs on the calling thread — torch's
+dropped; the next job gets a fresh thread); that thread runs torch single-threaded, because a second OpenMP team
+beside the loop's makes small-tensor solves ~5× slower on a 2-core machine (1 thread: ~2×). Under the simulation clocks it runs on the calling thread — torch's
 OpenMP pools make small-tensor solves several times slower on a second thread — and the timeout is a
 ``SIGALRM`` that interrupts it (on the main thread of a POSIX system; elsewhere there is no timeout).
 """
@@ -48,6 +49,9 @@ class _Job(threading.Thread):
 
     def run(self) -> None:
         try:
+            import torch
+
+            torch.set_num_threads(1)            # this thread's OpenMP team only (module docstring)
             self.value = self.fn(*self.args, **self.kwargs)
         except BaseException as e:              # reported, never lost
             self.error = e
