@@ -144,6 +144,8 @@ def _filter(cfg) -> None:
     from safelang.experiments import filter_minimum_level
 
     _number(cfg, "filter.level", 0, strict_lo=True)
+    if "reserve" in cfg["filter"]:
+        _number(cfg, "filter.reserve", 0)
     for key in ("filter.substeps", "filter.candidates"):
         value = cfg["filter"].get(key.split(".")[1])
         if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 2):

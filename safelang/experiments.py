@@ -161,7 +161,7 @@ def make_filter(cfg, backend) -> SafetyFilter:
     f = cfg["filter"]
     return SafetyFilter(backend, backend.dynamics, level=f["level"], mode=f["mode"], dt=cfg["sim"]["dt"],
                         margin_error=margin_error(cfg), candidates=int(f.get("candidates", 11)),
-                        substeps=int(f.get("substeps", 8)))
+                        substeps=int(f.get("substeps", 8)), reserve=float(f.get("reserve", 0.02)))
 
 
 def robot_radius(cfg) -> float:

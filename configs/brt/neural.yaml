@@ -17,6 +17,7 @@ calibration:               # rollout-calibrated level shift
   samples: 2048
   horizon: 2.5             # s of rollout against the network's worst-case disturbance
   false_safe_bound: 0.01   # at most 1 % of the states called safe may still reach the failure set
+  shift: auto              # subtract the calibrated shift: auto = only when sampled_data does not verify the values
 sampled_data:              # verify the network on the grid: lower its values to the held-action (10 Hz) game's
   enabled: true
   band: .inf               # m above filter.level: every node with V > 0 (the network is not trusted anywhere)

@@ -20,6 +20,7 @@ filter:
   mode: switch               # switch (the paper's law, sampled-data) | closest (smoother)
   substeps: 8                # samples of each held arc in the contact test
   candidates: 11             # lattice values per control dimension searched when the nominal is rejected
+  reserve: 0.02              # m: closest mode keeps replacement successors this far above the level when it can
 latency:
   clock: fixed               # fixed (reproducible) | measured | realtime
   detector: 0.3              # s until a detection is visible (fixed clock)

@@ -289,7 +289,8 @@ class Episode:
                     "area_ratio": area_ratio(semantic, self.truth.semantic) if lang else None,
                     "errors": self.log["errors"]})
         if self.backend is not None and getattr(self.backend, "result", None) is not None and hasattr(self.backend, "delta"):
-            out["neural_calibration"] = {"delta": self.backend.delta, "false_safe_rate": self.backend.result.false_safe_rate,
+            out["neural_calibration"] = {"delta": self.backend.delta, "calibrated_delta": self.backend.result.calibrated_delta,
+                                         "false_safe_rate": self.backend.result.false_safe_rate,
                                          "unsafe_rate": self.backend.result.unsafe_rate}
         return out
 

@@ -219,6 +219,7 @@ class NeuralResult:
     strategy: str = "fine-tune"
     margin: Tensor | None = None          # the margin it was trained for (what the next update compares)
     correction: SampledDataResult | None = None   # the held-action verification of the grid values
+    calibrated_delta: float = 0.0         # the rollout-calibrated shift (``delta`` is the one applied)
 
 
 class NeuralBackend(_KnownFailureSet):
@@ -303,6 +304,7 @@ class NeuralBackend(_KnownFailureSet):
         with torch.no_grad():
             states = self.grid.states.reshape(-1, 3)
             values = torch.cat([model(torch.full((len(c),), model.tau_max), c) for c in states.split(65536)])
+        calibrated, delta = delta, self._applied_shift(delta)
         values = torch.minimum(values.reshape(self.grid.shape) - delta, broadcast_margin(margin, self.grid))
         correction = None
         if self.hold is not None:
@@ -310,7 +312,17 @@ class NeuralBackend(_KnownFailureSet):
                                           self.correction_band, margin)
             values = correction.values
         return NeuralResult(model, optimizer, delta, false_safe, unsafe, values, history.steps,
-                            time.perf_counter() - start, margin=margin, correction=correction)
+                            time.perf_counter() - start, margin=margin, correction=correction,
+                            calibrated_delta=calibrated)
+
+    def _applied_shift(self, delta: float) -> float:
+        """The level shift subtracted from ``V_θ``: ``calibration.shift`` ``auto`` applies the calibrated ``δ``
+        only when the values are not verified on the grid (the verification already lowers every value no
+        held action keeps, and the shift on top made the network ~0.3 m more conservative everywhere)."""
+        shift = self.calibration.get("shift", "auto")
+        if shift not in ("auto", True, False):
+            raise ValueError(f"calibration.shift must be auto, true or false, got {shift!r}")
+        return delta if shift is True or (shift == "auto" and self.hold is None) else 0.0
 
     def _calibrate(self, model, margin) -> tuple[float, float, float]:
         """Rollout-based level shift (see the class docstring); returns (δ, false-safe rate, unsafe share)."""

@@ -16,7 +16,9 @@ The nominal action is applied when it passes (A) and (B) — the filter stays le
 over a lattice of admissible actions plus the continuous optimum ``argmax_a min_d ∇V·f`` and the fallback:
 
 * ``switch`` (the paper's law, sampled): the action passing (A) with the highest worst-case successor value;
-* ``closest`` (smoother): the action passing (A) and (B) nearest the nominal one, else as ``switch``.
+* ``closest`` (smoother): the action nearest the nominal one that passes (A) and keeps the successor
+  ``reserve`` above the level (riding the level exactly leaves no room for the value's interpolation error
+  between grid nodes), else as ``switch``.
 
 If no action passes (A) the one with the best contact bound is applied; where nothing is finite (no value
 function yet, a NaN state, a state off the grid) the filter applies :meth:`SafetyFilter.fallback`.
@@ -136,13 +138,15 @@ class SafetyFilter:
         margin_error: the margin's :func:`discretisation_error` [m].
         candidates: lattice values per control dimension searched when the nominal action is rejected.
         substeps: samples of each held arc for test (A).
+        reserve: how far above the level ``closest`` keeps the successor when it can [m].
     """
 
     def __init__(self, backend, dynamics: Unicycle3D, level: float = 0.1, mode: str = "switch", dt: float = 0.1,
-                 margin_error: float = 0.0, candidates: int = 11, substeps: int = 8) -> None:
+                 margin_error: float = 0.0, candidates: int = 11, substeps: int = 8, reserve: float = 0.02) -> None:
         if mode not in ("switch", "closest"):
             raise ValueError(f"filter mode must be 'switch' or 'closest', got {mode!r}")
         self.backend, self.dynamics, self.level, self.mode, self.dt = backend, dynamics, float(level), mode, float(dt)
+        self.reserve = float(reserve)
         self.check = HoldCheck(dynamics, dt, substeps, margin_error)
         self.threshold, self.minimum_level = self.check.threshold, self.check.minimum_level
         if self.level < self.minimum_level:
@@ -193,7 +197,7 @@ class SafetyFilter:
         if self.mode == "closest":
             span = (self.dynamics.control_hi - self.dynamics.control_lo).float().clamp(min=1e-6)
             dist = (((cand - a_nom[:, None]) / span) ** 2).sum(-1)
-            ok = passes & (successor > self.level)
+            ok = passes & (successor > self.level + self.reserve)
             nearest = torch.where(ok, dist, torch.full_like(dist, float("inf"))).argmin(-1)
             best = torch.where(ok.any(-1), nearest, best)
         return cand[torch.arange(len(s)), best]
