@@ -56,13 +56,14 @@ def test_same_seed_same_results_under_the_fixed_clock(hallway_safe_lang, tmp_pat
         return out
 
     assert strip(again) == strip(first)
-    # the executed trajectories match; V(s) may differ in float32's last digit (vectorised reductions depend
-    # on memory alignment), never enough to flip a decision
+    # the executed trajectories match; V(s) may differ slightly: float32 reductions depend on memory alignment,
+    # and the sampled-data correction (stopping at 1 mm per sweep) can then end one sweep apart — never enough
+    # to flip a decision
     a = np.loadtxt(tmp_path / "trajectory.csv", delimiter=",", skiprows=1)
     b = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
     assert a.shape == b.shape
     np.testing.assert_array_equal(np.delete(a, 8, axis=1), np.delete(b, 8, axis=1))
-    np.testing.assert_allclose(a[:, 8], b[:, 8], atol=1e-5)
+    np.testing.assert_allclose(a[:, 8], b[:, 8], atol=2e-3)
 
 
 def test_run_folder_holds_every_output(hallway_safe_lang):

@@ -136,6 +136,8 @@ def test_certified_nominal_actions_pass_unchanged_in_both_modes():
         assert not d.active and torch.equal(d.action, nominal)
         d = filt(torch.tensor([3.5, 1.5, 0.0]), nominal)                # 0.3 m from the wall ahead
         assert d.active and not torch.equal(d.action, nominal)
+        d = filt(torch.tensor([2.0, 1.5, 0.0]), torch.tensor([5.0, -3.0]))     # out of the box: judged clipped
+        assert not d.active and torch.equal(d.action, torch.tensor([1.0, -1.0]))
 
 
 def test_off_grid_and_nan_states_get_the_fail_closed_action():

@@ -171,13 +171,15 @@ class SafetyFilter:
         a0 = torch.as_tensor(nominal, dtype=torch.float32)
         batch = s0.shape[:-1]
         s, a_nom = s0.reshape(-1, s0.shape[-1]), a0.reshape(-1, a0.shape[-1])
+        lo, hi = self.dynamics.control_lo.float(), self.dynamics.control_hi.float()
+        a_nom = torch.maximum(torch.minimum(a_nom, hi), lo)     # what the robot will execute (NaN stays NaN)
         if not self.backend.ready:
             return FilterDecision(self.fallback().expand_as(a0).clone(), torch.ones(batch, dtype=torch.bool),
                                   torch.full(batch, float("-inf")))
         value = self.backend.value(s)
         contact, successor = self.certify(s, a_nom[:, None, :])
         rejected = ~((contact[:, 0] > self.threshold) & (successor[:, 0] > self.level))
-        action = a_nom.clone()
+        action = a_nom.clone()          # an admissible nominal comes back exactly as given
         if rejected.any():
             action[rejected] = self._safe_action(s[rejected], a_nom[rejected])
         return FilterDecision(action.reshape(a0.shape), rejected.reshape(batch), value.reshape(batch))
