@@ -52,6 +52,39 @@ def episode(scene, command, detector, region, steps=60):
     return iou(update.semantic, truth.semantic), area_ratio(update.semantic, truth.semantic), times
 
 
+def offline_failure_seconds() -> float:
+    """Wall time until an OWLv2 hub id fails with ModelUnavailableError when the hub accepts connections but
+    never answers (an unroutable network) and no offline variable is set; the issue asks for < 10 s."""
+    import os
+    import socket
+
+    from models.hub import ModelUnavailableError, resolve_pretrained
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(16)
+    saved = {k: os.environ.pop(k, None) for k in ("HF_HUB_OFFLINE", "TRANSFORMERS_OFFLINE")}
+    endpoint = os.environ.get("HF_ENDPOINT")
+    os.environ["HF_ENDPOINT"] = f"http://127.0.0.1:{server.getsockname()[1]}"
+    import huggingface_hub.constants as constants
+
+    constants_endpoint, constants.ENDPOINT = constants.ENDPOINT, os.environ["HF_ENDPOINT"]
+    start = time.perf_counter()
+    try:
+        resolve_pretrained("google/owlv2-not-cached-anywhere", "OWLv2 detector")
+    except ModelUnavailableError:
+        pass
+    seconds = time.perf_counter() - start
+    constants.ENDPOINT = constants_endpoint
+    for k, v in {**saved, "HF_ENDPOINT": endpoint}.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
+    server.close()
+    return seconds
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", type=Path)
@@ -74,6 +107,7 @@ def main(argv=None):
             owl.detect(rgb, ["rug", "caution tape"])
             runs.append(time.perf_counter() - t0)
         timing["tiny_owlv2_forward_ms"] = 1e3 * statistics.median(runs)
+    timing["owlv2_hub_id_offline_failure_ms"] = 1e3 * offline_failure_seconds()
 
     accuracy = []
     for scene, commands in PHRASINGS.items():

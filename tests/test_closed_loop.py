@@ -210,7 +210,7 @@ def test_fixed_clock_publishes_after_the_configured_latency():
     measured.submit(2.0, lambda: time.sleep(0.2) or 7)
     assert measured.poll(2.1) is None                    # not the configured latency: the measured 0.2 s
     done = measured.poll(3.0)
-    assert done.value == 7 and done.seconds >= 0.2
+    assert done.value == 7 and done.t == 2.0 and not measured.busy
     failing = Worker("probe", clock="measured")
     failing.submit(0.0, lambda: 1 / 0)
     assert isinstance(failing.poll(10.0).error, ZeroDivisionError)

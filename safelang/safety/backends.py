@@ -100,7 +100,7 @@ def correct_for_hold(values: Tensor, grid: Grid, dynamics, hold, level: float, b
     g = MarginQuery(grid, margin)
     floor = float(values.min())
     result = sampled_data_value(values, grid, dynamics.hold, hold.bang_bang_actions(), hold.dt, hold.corners,
-                                lambda s, a: hold.contact(g, s, a).clamp(min=floor), hold.threshold, level,
+                                lambda s, a: hold.contact(g, hold.arc(s, a)).clamp(min=floor), hold.threshold, level,
                                 band=(0.0, level + band), init=init)
     result.values = result.values.clamp(min=floor)
     return result

@@ -95,19 +95,21 @@ class HoldCheck:
         rx, ry, _ = dynamics.disturbance_reach(dt)
         self.corners = torch.tensor([[sx * rx, sy * ry, 0.0] for sx in (-1, 1) for sy in (-1, 1)])
 
-    def contact(self, margin, s: Tensor, actions: Tensor) -> Tensor:
-        """Test (A)'s bound ``(B, C)`` [m] for states ``(B, 3)`` and actions ``(B, C, 2)``: the smallest
-        ``g(arc(t_j)) − ‖reach(t_j)‖`` over the hold (compare with :attr:`threshold`); NaN is ``-inf``."""
-        arc = self.dynamics.hold(s[:, None, :].expand(*actions.shape[:-1], s.shape[-1]), actions,
-                                 self.times.to(s.dtype))
-        return _no_nan((margin(arc) - self._reach.to(s.dtype)).amin(-1))
+    def arc(self, s: Tensor, actions: Tensor) -> Tensor:
+        """The held arcs ``(B, C, J, 3)`` of actions ``(B, C, 2)`` from states ``(B, 3)`` at the sample times
+        (the last one is the successor, at ``dt``)."""
+        return self.dynamics.hold(s[:, None, :].expand(*actions.shape[:-1], s.shape[-1]), actions,
+                                  self.times.to(s.dtype))
 
-    def successor(self, value, s: Tensor, actions: Tensor) -> Tensor:
-        """Test (B)'s bound ``(B, C)`` [m]: the smallest value at the corners of the successor's disturbance
-        box (compare with the level); NaN is ``-inf``."""
-        end = self.dynamics.hold(s[:, None, :].expand(*actions.shape[:-1], s.shape[-1]), actions,
-                                 torch.tensor([self.dt], dtype=s.dtype))
-        return _no_nan(value(end + self.corners.to(s.dtype)).amin(-1))
+    def contact(self, margin, arc: Tensor) -> Tensor:
+        """Test (A)'s bound ``(B, C)`` [m] on held arcs: the smallest ``g(arc(t_j)) − ‖reach(t_j)‖`` over the
+        hold (compare with :attr:`threshold`); NaN is ``-inf``."""
+        return _no_nan((margin(arc) - self._reach.to(arc.dtype)).amin(-1))
+
+    def successor(self, value, arc: Tensor) -> Tensor:
+        """Test (B)'s bound ``(B, C)`` [m] on held arcs: the smallest value at the corners of the successor's
+        disturbance box (compare with the level); NaN is ``-inf``."""
+        return _no_nan(value(arc[..., -1, None, :] + self.corners.to(arc.dtype)).amin(-1))
 
     def bang_bang_actions(self) -> Tensor:
         """``(6, 2)``: slowest and fastest speed × full left, straight, full right."""
@@ -164,7 +166,8 @@ class SafetyFilter:
     def certify(self, s: Tensor, actions: Tensor) -> tuple[Tensor, Tensor]:
         """``(contact, successor)`` bounds ``(B, C)`` of holding actions ``(B, C, 2)`` from states ``(B, 3)``
         (:class:`HoldCheck`), with the backend's margin and value."""
-        return self.check.contact(self.backend.margin, s, actions), self.check.successor(self.backend.value, s, actions)
+        arc = self.check.arc(s, actions)
+        return self.check.contact(self.backend.margin, arc), self.check.successor(self.backend.value, arc)
 
     def __call__(self, state: Tensor, nominal: Tensor) -> FilterDecision:
         s0 = torch.as_tensor(state, dtype=torch.float32)

@@ -103,13 +103,15 @@ class Adversary:
         scale = u.abs().amax(-1, keepdim=True).clamp(min=1e-12)
         return self.dyn.d_max * u / scale
 
-    def _advance(self, pose: Tensor, action: Tensor, d: Tensor | None, kind: str) -> tuple[Tensor, np.ndarray]:
-        """Integrate one hold exactly in sub-steps; returns the end pose and the minimum clearance."""
+    def _advance(self, pose: Tensor, action: Tensor, d: Tensor | None) -> tuple[Tensor, np.ndarray]:
+        """Integrate one hold exactly in sub-steps under the constant disturbance ``d`` (``None``: the value's
+        worst case, re-evaluated every sub-step); returns the end pose and the minimum clearance."""
         h = self.dt / self.substeps
         worst = np.full(len(pose), np.inf)
         step = torch.tensor([h], dtype=torch.float64)
+        feedback = d is None
         for _ in range(self.substeps):
-            if kind == "value":
+            if feedback:
                 p = torch.nan_to_num(self.filter.backend.gradient(pose.float())).double()
                 d = self.dyn.optimal_disturbance(pose, p)
             pose = self.dyn.hold(pose, action, step)[:, 0]
@@ -122,7 +124,7 @@ class Adversary:
         n, k = len(pose), len(self._pushes)
         rep = pose.repeat_interleave(k, 0)
         d = self._pushes.repeat(n, 1)
-        end, worst = self._advance(rep, action.repeat_interleave(k, 0), d, "push")
+        end, worst = self._advance(rep, action.repeat_interleave(k, 0), d)
         v = self.filter.backend.value(end.float()).double().numpy()
         score = np.minimum(worst, np.nan_to_num(v, nan=-np.inf)).reshape(n, k)
         return self._pushes[score.argmin(1)]
@@ -146,6 +148,6 @@ class Adversary:
                 d = self.dyn.d_max * torch.as_tensor(self.rng.choice([-1.0, 1.0], size=(len(pose), 2)))
             elif disturbance == "lookahead":
                 d = self._lookahead(pose, action)
-            pose, w = self._advance(pose, action, d, disturbance)
+            pose, w = self._advance(pose, action, d)
             worst = np.minimum(worst, w)
         return RolloutStats(len(starts), int((worst < 0).sum()), float(worst.min()), active / (steps * len(starts)))
