@@ -1,6 +1,7 @@
 # safelang's top-level config: `python -m safelang.run config=NAME method=NAME brt=grid ...`
 defaults:
   - config: sim_hallway      # the experiment: sim_hallway | sim_home_gym | household | hardware
+  - env: sim                 # sim (MuJoCo, closed loop) | sequence (a recorded RGB-D log, env.path=DIR)
   - method: safe_lang        # plan_slam | plan_lang | safe_slam | safe_lang
   - brt: grid                # the value-function backend
   - detector: semantic       # semantic (simulation) | owlv2

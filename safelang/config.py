@@ -1,23 +1,29 @@
-"""Checks a resolved run configuration: every enumerated value is one of its allowed options."""
+"""Checks a resolved run configuration: every enumerated value is one of the options the code registers
+(the registries next to the code that uses them feed :data:`CHOICES`), numbers are in range, files exist."""
 from __future__ import annotations
 
 from typing import Any, Mapping
 
-from safelang.experiments import METHODS
+from safelang import experiments as ex
+from safelang.perception.predictor import REGIONS
+from safelang.runtime.workers import CLOCKS
+from safelang.safety.filter import MODES
 from safelang.sim import available_scenes
 from safelang.sim.robot import CAMERAS
 
-CHOICES: dict[str, list[str]] = {
-    "method.name": sorted(METHODS),
-    "brt.backend": ["grid", "neural"],
-    "detector.name": ["owlv2", "semantic"],
-    "perception.region": ["box", "mask"],
-    "perception.mapping": ["depth", "floor_plan"],
-    "latency.clock": ["fixed", "measured", "realtime"],
-    "filter.mode": ["closest", "switch"],
-    "sim.disturbance": ["adversarial", "none", "uniform"],
-    "sim.camera": sorted(CAMERAS),
+CHOICES: dict[str, tuple[str, ...]] = {
+    "env.name": ex.ENVS,
+    "method.planner_map": ex.PLANNER_MAPS,
+    "brt.backend": ex.BACKENDS,
+    "detector.name": ex.DETECTORS,
+    "perception.region": REGIONS,
+    "perception.mapping": ex.MAPPINGS,
+    "latency.clock": CLOCKS,
+    "filter.mode": MODES,
+    "sim.disturbance": ex.SIM_DISTURBANCES,
+    "sim.camera": tuple(sorted(CAMERAS)),
 }
+
 POSITIVE = ["sim.dt", "sim.max_time", "map.resolution", "perception.period", "planner.num_samples",
             "planner.horizon", "brt.theta_cells"]
 
@@ -80,10 +86,16 @@ def _scene(cfg) -> None:
 
 def validate(cfg: Mapping[str, Any]) -> None:
     """Raise :class:`ConfigError` on the first bad value."""
-    _scene(cfg)
+    if _get(cfg, "env.name") == "sequence":
+        _sequence(cfg)
+    else:
+        _scene(cfg)
     seed = cfg.get("seed")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ConfigError(f"seed={seed!r}: must be a non-negative integer")
+    name = _get(cfg, "method.name")
+    if not isinstance(name, str) or not name:
+        raise ConfigError(f"method.name={name!r}: a method needs a name")
     for key, allowed in CHOICES.items():
         value = _get(cfg, key)
         if value not in allowed:
@@ -94,7 +106,10 @@ def validate(cfg: Mapping[str, Any]) -> None:
         _number(cfg, key)
     for key in ("robot.w_max", "robot.d_max", "latency.detector", "latency.brt", "sim.goal_tolerance"):
         _number(cfg, key, 0)
-    _number(cfg, "robot.radius", 0, strict_lo=True)
+    _number(cfg, "robot.radius", 0, strict_lo=True, optional=True)
+    for key in ("method.language", "method.filtered"):
+        if not isinstance(_get(cfg, key), bool):
+            raise ConfigError(f"{key}={_get(cfg, key)!r}: must be true or false")
     _number(cfg, "latency.timeout", 0, strict_lo=True, optional=True)
     _number(cfg, "planner.temperature", 0, strict_lo=True)
     _number(cfg, "detector.score_threshold", 0, 1)
@@ -112,9 +127,6 @@ def validate(cfg: Mapping[str, Any]) -> None:
             raise ConfigError(f"planner.cost.{term}: unknown cost term; choose from {', '.join(sorted(TERMS))}")
     _brt(cfg)
     _filter(cfg)
-    planner_map = cfg["method"].get("planner_map")
-    if planner_map not in (None, "inferred", "slam"):
-        raise ConfigError(f"method.planner_map={planner_map!r}: choose from inferred, slam")
     for c in cfg.get("commands") or []:
         if not isinstance(c, Mapping) or "t" not in c or "text" not in c:
             raise ConfigError(f"commands: each entry is {{t: seconds, text: '...'}}, got {c!r}")
@@ -137,12 +149,26 @@ def _brt(cfg) -> None:
         _number(cfg, "brt.settings.margin_cap", 0, strict_lo=True, optional=True)
     checkpoint = b.get("checkpoint")
     if checkpoint is not None and not Path(str(checkpoint)).expanduser().is_file():
-        raise ConfigError(f"brt.checkpoint={checkpoint!r}: no such file (write one with `python -m train.deepreach`)")
+        raise ConfigError(f"brt.checkpoint={checkpoint!r}: no such file (write one with `python -m safelang.pretrain brt=neural`)")
+
+
+def _sequence(cfg) -> None:
+    from pathlib import Path
+
+    path = _get(cfg, "env").get("path")
+    if not isinstance(path, str) or not (Path(path).expanduser() / "sequence.yaml").is_file():
+        raise ConfigError(f"env.path={path!r}: not a recorded sequence (a folder with sequence.yaml; write one with "
+                          f"`python -m safelang.record config=NAME --out DIR`)")
+    if _get(cfg, "sim.disturbance") != "none":
+        raise ConfigError(f"sim.disturbance={_get(cfg, 'sim.disturbance')!r}: a recorded sequence replays its poses; "
+                          f"use sim.disturbance=none")
+    if cfg["method"]["language"] and _get(cfg, "detector.name") == "semantic" and not (
+            Path(path).expanduser() / "segmentation.txt").is_file():
+        raise ConfigError(f"detector=semantic reads the simulator's segmentation, which {path} does not have; "
+                          f"use detector=owlv2")
 
 
 def _filter(cfg) -> None:
-    from safelang.experiments import filter_minimum_level
-
     _number(cfg, "filter.level", 0, strict_lo=True)
     if "reserve" in cfg["filter"]:
         _number(cfg, "filter.reserve", 0)
@@ -151,9 +177,9 @@ def _filter(cfg) -> None:
         if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 2):
             raise ConfigError(f"{key}={value!r}: must be an integer >= 2")
     try:
-        minimum = filter_minimum_level(cfg)
+        minimum = ex.filter_minimum_level(cfg)
     except ValueError as e:
-        raise ConfigError(f"robot.radius={cfg['robot']['radius']!r}: {e}") from None
+        raise ConfigError(f"robot.radius={ex.robot_radius(cfg)!r}: {e}") from None
     if cfg["filter"]["level"] < minimum:
         raise ConfigError(f"filter.level={cfg['filter']['level']!r}: below the sound minimum {minimum:.3f} m for "
                           f"sim.dt={cfg['sim']['dt']}, map.resolution={cfg['map']['resolution']}, robot speeds and "

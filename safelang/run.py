@@ -23,8 +23,9 @@ CONFIG_DIR = str(Path(__file__).resolve().parents[1] / "configs")
 log = logging.getLogger("safelang")
 
 
-def run(cfg: dict, out_dir: str | Path) -> dict:
-    """Validate ``cfg`` (a plain nested dict), run one episode into ``out_dir`` and return its results."""
+def run(cfg: dict, out_dir: str | Path, env=None) -> dict:
+    """Validate ``cfg`` (a plain nested dict), run one episode into ``out_dir`` and return its results;
+    ``env`` (an :class:`~safelang.env.Env`) replaces the configured environment."""
     import torch
 
     from safelang.runtime.loop import Episode
@@ -41,10 +42,11 @@ def run(cfg: dict, out_dir: str | Path) -> dict:
     (out / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(cfg)))
     torch.manual_seed(int(cfg["seed"]))
     try:
-        episode = Episode(cfg, out)
+        episode = Episode(cfg, out, env=env)
     except BaseException as e:              # nothing ran; say so in results.json, then report
         write_json(out / "results.json", {
-            "method": cfg["method"]["name"], "scene": cfg["scene"], "seed": int(cfg["seed"]), "steps": 0,
+            "method": cfg["method"]["name"], "scene": cfg["scene"] if env is None else env.name,
+            "seed": int(cfg["seed"]), "steps": 0,
             "status": f"failed during set-up: {type(e).__name__}: {' '.join(str(e).split())}", "complete": False})
         if isinstance(e, (ModelUnavailableError, FileNotFoundError)):   # set-up input that is not there
             raise ConfigError(" ".join(str(e).split())) from e

@@ -71,6 +71,18 @@ class RunWriter:
             self.tb.close()
 
 
+def detections_image(rgb: np.ndarray, detections) -> np.ndarray:
+    """BGR copy of ``rgb`` ``(H, W, 3)`` with the detections' boxes, labels and scores drawn."""
+    img = np.ascontiguousarray(rgb[..., ::-1])
+    for k in range(len(detections)):
+        x0, y0, x1, y1 = (int(v) for v in detections.boxes[k].tolist())
+        cv2.rectangle(img, (x0, y0), (x1, y1), (0, 0, 255), 2)
+        label = detections.labels[k] if detections.labels else str(int(detections.query_index[k]))
+        cv2.putText(img, f"{label} {float(detections.scores[k]):.2f}", (x0, max(10, y0 - 3)),
+                    cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 255), 1, cv2.LINE_AA)
+    return img
+
+
 def map_image(spec, layers: list[tuple[np.ndarray, tuple[int, int, int]]], pixels_per_cell: int = 6) -> np.ndarray:
     """BGR top-down image (x right, y up) of boolean ``(W, H)`` layers drawn in order with their colours."""
     img = np.full((*spec.shape, 3), 250, np.uint8)
@@ -83,9 +95,13 @@ def map_image(spec, layers: list[tuple[np.ndarray, tuple[int, int, int]]], pixel
 
 def plot_run(path: Path, spec, truth_physical, truth_semantic, inferred, brt_slice, trajectory: np.ndarray,
              active: np.ndarray, goal, title: str, pixels_per_cell: int = 6) -> None:
-    """plot.png: ground truth (physical grey, semantic pink), the inferred failure set F̂ (red outline),
-    the BRT slice at the final heading (blue), the trajectory (green; orange where the filter acted)."""
-    layers = [(truth_semantic, (200, 170, 250)), (truth_physical, (90, 90, 90))]
+    """plot.png: ground truth (physical grey, semantic pink; ``None`` where unknown), the inferred failure set
+    F̂ (red outline, its cells off the known obstacles filled light red), the BRT slice at the final heading
+    (blue), the trajectory (green; orange where the filter acted)."""
+    truth_physical = np.zeros(spec.shape, bool) if truth_physical is None else truth_physical
+    truth_semantic = np.zeros(spec.shape, bool) if truth_semantic is None else truth_semantic
+    layers = [(truth_semantic, (200, 170, 250)), (inferred & ~truth_physical, (150, 150, 245)),
+              (truth_physical, (90, 90, 90))]
     if brt_slice is not None:
         layers.insert(0, (brt_slice & ~truth_physical, (240, 200, 160)))
     img = map_image(spec, layers, pixels_per_cell)

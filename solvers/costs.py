@@ -1,20 +1,42 @@
 """Composable MPPI cost terms (like Nav2's critics) and their weighted sum.
 
-Every term is a callable ``term(states (..., K, T+1, n), actions (..., K, T, m)) -> (..., K)``, the cost
-contract of :class:`solvers.mppi.MPPI`; ``...`` is the robot batch. Positions are the first two state
-components, in metres. Each term carries its ``weight``; :func:`build_cost` sums terms configured by name
-(``{name: {params}}``, the form the configs use).
+Every term is a callable ``term(states (..., K, T+1, n), actions (..., K, T, m), context=None) -> (..., K)``,
+the cost contract of :class:`solvers.mppi.MPPI`; ``...`` is the robot batch. Positions are the first two
+state components, in metres. What changes while the robot drives — the goal, the cost map — comes with each
+planning call in a :class:`PlanContext` (``MPPI.command(state, context)``), so nothing is mutated between
+calls; a term's own ``goal`` / map are the defaults when the context has none. Each term carries its
+``weight``; :func:`build_cost` sums terms configured by name (``{name: {params}}``, the form the configs use).
 """
 from __future__ import annotations
 
 import inspect
+from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
 import torch
 from torch import Tensor
 
-Cost = Callable[[Tensor, Tensor], Tensor]
+Cost = Callable[..., Tensor]
+
+
+@dataclass(frozen=True)
+class PlanContext:
+    """What one planning call knows besides the rollout: the ``goal`` ``(2,)`` or ``(B, 2)`` [m] and the cost
+    map ``occupancy`` ``(W, H)`` in [0, 1] (state order, cell ``(0, 0)``'s corner at ``origin`` [m],
+    ``resolution`` [m/cell]); ``None`` leaves a term's own."""
+
+    goal: Tensor | Sequence[float] | None = None
+    occupancy: Tensor | None = None
+    origin: tuple[float, float] = (0.0, 0.0)
+    resolution: float = 1.0
+
+
+def _goal(own, context: PlanContext | None):
+    goal = own if context is None or context.goal is None else context.goal
+    if goal is None:
+        raise ValueError("a goal term needs a goal: give it one or plan with PlanContext(goal=...)")
+    return goal
 
 
 def _goal_tensor(goal, like: Tensor) -> Tensor:
@@ -28,23 +50,23 @@ def _goal_tensor(goal, like: Tensor) -> Tensor:
 class GoalDistance:
     """``weight · Σ_{t=1..T} ‖p_t − goal‖`` — the paper's cost to goal, summed over the rollout."""
 
-    def __init__(self, goal, weight: float = 1.0) -> None:
+    def __init__(self, goal=None, weight: float = 1.0) -> None:
         self.goal, self.weight = goal, float(weight)
 
-    def __call__(self, states: Tensor, actions: Tensor) -> Tensor:
+    def __call__(self, states: Tensor, actions: Tensor, context: PlanContext | None = None) -> Tensor:
         p = states[..., 1:, :2]
-        return self.weight * (p - _goal_tensor(self.goal, p)).norm(dim=-1).sum(-1)
+        return self.weight * (p - _goal_tensor(_goal(self.goal, context), p)).norm(dim=-1).sum(-1)
 
 
 class TerminalGoal:
     """``weight · ‖p_T − goal‖`` — distance to the goal at the end of the rollout."""
 
-    def __init__(self, goal, weight: float = 1.0) -> None:
+    def __init__(self, goal=None, weight: float = 1.0) -> None:
         self.goal, self.weight = goal, float(weight)
 
-    def __call__(self, states: Tensor, actions: Tensor) -> Tensor:
+    def __call__(self, states: Tensor, actions: Tensor, context: PlanContext | None = None) -> Tensor:
         p = states[..., -1:, :2]
-        return self.weight * (p - _goal_tensor(self.goal, p)).norm(dim=-1).squeeze(-1)
+        return self.weight * (p - _goal_tensor(_goal(self.goal, context), p)).norm(dim=-1).squeeze(-1)
 
 
 class ControlEffort:
@@ -53,7 +75,7 @@ class ControlEffort:
     def __init__(self, weight: float | Sequence[float] = 0.1) -> None:
         self.weight = weight
 
-    def __call__(self, states: Tensor, actions: Tensor) -> Tensor:
+    def __call__(self, states: Tensor, actions: Tensor, context: PlanContext | None = None) -> Tensor:
         w = torch.as_tensor(self.weight, dtype=actions.dtype, device=actions.device)
         return (w * actions.square()).sum(-1).sum(-1)
 
@@ -84,27 +106,38 @@ def bilinear_lookup(grid: Tensor, origin: Sequence[float], resolution: float, xy
     return v.reshape(batch)
 
 
+def cost_map(occupancy) -> Tensor:
+    """A ``(W, H)`` float32 cost map from an array or tensor (checked 2D)."""
+    occ = torch.as_tensor(np.asarray(occupancy, dtype=np.float32))
+    if occ.ndim != 2:
+        raise ValueError(f"occupancy must be a 2D (W, H) grid, got shape {tuple(occ.shape)}")
+    return occ
+
+
 class MapCollision:
     """``weight · Σ_{t=1..T} γ_t · occ(p_t)`` with ``occ`` the bilinearly looked-up occupancy (or any cost
     map in [0, 1]) — the paper's collision term: a high penalty inside obstacles, zero outside.
 
     ``occupancy`` ``(W, H)`` in state order, cell-centred at ``origin`` (world position of cell (0, 0)'s
     corner) with ``resolution`` [m/cell]; ``discount`` γ weights step ``t`` by ``γ^(t-1)`` (``None``: 1).
-    Off the map counts as occupied.
+    Off the map counts as occupied. A :class:`PlanContext` with an ``occupancy`` replaces the map for that call.
     """
 
-    def __init__(self, occupancy, origin: Sequence[float], resolution: float, weight: float = 1e4,
-                 discount: float | None = None) -> None:
-        self.occupancy = torch.as_tensor(np.asarray(occupancy, dtype=np.float32))
-        if self.occupancy.ndim != 2:
-            raise ValueError(f"occupancy must be a 2D (W, H) grid, got shape {tuple(self.occupancy.shape)}")
+    def __init__(self, occupancy=None, origin: Sequence[float] = (0.0, 0.0), resolution: float = 1.0,
+                 weight: float = 1e4, discount: float | None = None) -> None:
+        self.occupancy = None if occupancy is None else cost_map(occupancy)
         self.origin, self.resolution = (float(origin[0]), float(origin[1])), float(resolution)
         self.weight, self.discount = float(weight), discount
 
-    def __call__(self, states: Tensor, actions: Tensor) -> Tensor:
+    def __call__(self, states: Tensor, actions: Tensor, context: PlanContext | None = None) -> Tensor:
         p = states[..., 1:, :2]
-        occ = self.occupancy.to(device=p.device, dtype=p.dtype)
-        hit = bilinear_lookup(occ, self.origin, self.resolution, p)
+        if context is not None and context.occupancy is not None:
+            occ, origin, resolution = context.occupancy, context.origin, context.resolution
+        elif self.occupancy is not None:
+            occ, origin, resolution = self.occupancy, self.origin, self.resolution
+        else:
+            raise ValueError("the collision term needs a map: give it one or plan with PlanContext(occupancy=...)")
+        hit = bilinear_lookup(occ.to(device=p.device, dtype=p.dtype), origin, resolution, p)
         if self.discount is not None:
             steps = torch.arange(hit.shape[-1], device=p.device, dtype=p.dtype)
             hit = hit * self.discount ** steps
@@ -119,10 +152,10 @@ class CostSum:
             raise ValueError("a cost needs at least one term")
         self.terms = list(terms)
 
-    def __call__(self, states: Tensor, actions: Tensor) -> Tensor:
-        total = self.terms[0](states, actions)
+    def __call__(self, states: Tensor, actions: Tensor, context: PlanContext | None = None) -> Tensor:
+        total = self.terms[0](states, actions, context)
         for term in self.terms[1:]:
-            total = total + term(states, actions)
+            total = total + term(states, actions, context)
         return total
 
 

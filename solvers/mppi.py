@@ -34,7 +34,8 @@ class MPPI:
     Args:
         dynamics: a :class:`~solvers.dynamics.ControlAffineDynamics` (its ``rollout`` is used, without
             disturbance) — or any object with ``rollout(s0 (..., n), actions (..., T, m), dt)``.
-        cost: ``cost(states (B, K, T+1, n), actions (B, K, T, m)) -> (B, K)`` (see :mod:`solvers.costs`).
+        cost: ``cost(states (B, K, T+1, n), actions (B, K, T, m)[, context]) -> (B, K)`` (see :mod:`solvers.costs`);
+            called with the ``context`` of :meth:`command` when one is given.
         num_samples: ``K`` sampled sequences per robot.
         horizon: ``T`` steps of ``dt`` seconds.
         noise_sigma: per-control standard deviations ``(m,)`` or a covariance ``(m, m)``.
@@ -98,8 +99,9 @@ class MPPI:
         self.U, self._generators = None, []
 
     # --- one planning step -------------------------------------------------------------------------------
-    def command(self, state: Tensor) -> Tensor:
-        """The action to apply now: ``(m,)`` for a state ``(n,)``, ``(B, m)`` for states ``(B, n)``."""
+    def command(self, state: Tensor, context=None) -> Tensor:
+        """The action to apply now: ``(m,)`` for a state ``(n,)``, ``(B, m)`` for states ``(B, n)``.
+        ``context`` (e.g. a :class:`solvers.costs.PlanContext`: goal, cost map) goes to every cost call."""
         s = torch.as_tensor(state, device=self.device, dtype=self.dtype)
         single = s.ndim == 1
         s = s.reshape(-1, s.shape[-1])
@@ -108,20 +110,20 @@ class MPPI:
             self.U = self.u_init.expand(B, self.T, -1).clone()
             self._generators = []
         noise = self._sample(B)                                          # (B, K, T, m)
-        U, costs = self._update(s, self.U, noise)
+        U, costs = self._update(s, self.U, noise, context)
         action = U[:, 0].clone()
         self.U = torch.cat([U[:, 1:], self.u_init.expand(B, 1, -1)], 1)
         self.last_costs = costs
         return action[0] if single else action
 
-    def _improve(self, s: Tensor, U: Tensor, noise: Tensor) -> tuple[Tensor, Tensor]:
+    def _improve(self, s: Tensor, U: Tensor, noise: Tensor, context=None) -> tuple[Tensor, Tensor]:
         """One MPPI update of the nominal sequences ``U`` ``(B, T, m)`` from raw ``noise`` ``(B, K, T, m)``
         at states ``s`` ``(B, n)``: returns the new ``U`` and the sample costs ``(B, K)``."""
         B = s.shape[0]
         controls = torch.maximum(torch.minimum(U[:, None] + noise, self.u_max), self.u_min)
         noise = controls - U[:, None]                                    # what is actually applied
         states = self.dynamics.rollout(s[:, None, :].expand(B, self.K, -1), controls, self.dt)
-        costs = self.cost(states, controls)                              # (B, K)
+        costs = self.cost(states, controls) if context is None else self.cost(states, controls, context)   # (B, K)
         if self.control_cost:
             weighted = (U @ self.noise_precision)[:, None]                # (B, 1, T, m)
             costs = costs + self.control_cost * (noise * weighted).sum((-2, -1))

@@ -27,5 +27,23 @@ def small_room():
     return grid, occ, signed_distance(occ, grid)
 
 
+@pytest.fixture
+def walled_room():
+    """A 4 × 3 m walled room's grid value at 0.1 m cells, as the hallway config builds it:
+    ``(cfg, spec, backend, walls)``."""
+    from safelang import experiments as ex
+    from safelang.config import compose
+    from safelang.maps import MapSpec, rasterize
+    from safelang.sim.scenes import Box
+
+    cfg = compose("config=sim_hallway", "brt.theta_cells=24", "output.tensorboard=false")
+    spec = MapSpec.covering((0.0, 0.0), (4.0, 3.0), 0.1)
+    backend = ex.make_backend(cfg, spec)
+    walls = [Box("w", (2.0, 0.05), (4.0, 0.1), 1.0), Box("e", (2.0, 2.95), (4.0, 0.1), 1.0),
+             Box("s", (0.05, 1.5), (0.1, 3.0), 1.0), Box("n", (3.95, 1.5), (0.1, 3.0), 1.0)]
+    backend.update(signed_distance(rasterize(walls, spec), backend.grid, robot_radius=0.18))
+    return cfg, spec, backend, walls
+
+
 def pytest_report_header(config):
     return f"torch {torch.__version__}, {torch.get_num_threads()} threads, cuda={torch.cuda.is_available()}"

@@ -1,13 +1,8 @@
-"""End-to-end episodes (small grids), worst-case safety rollouts, fault handling, CLI and outputs."""
+"""End-to-end episodes (small grids): the methods, determinism, the run folder, faults inside an episode."""
 import json
-import math
-import subprocess
-import sys
-import time
 
 import numpy as np
 import pytest
-import torch
 
 from safelang.config import compose as compose_config
 from safelang.run import run
@@ -142,78 +137,12 @@ def test_an_interrupted_run_leaves_partial_results(tmp_path, monkeypatch):
     assert len((tmp_path / "trajectory.csv").read_text().splitlines()) == 26
 
 
-def test_filter_fails_closed_without_a_value_function():
-    from safelang.safety.backends import GridBackend
-    from safelang.safety.filter import SafetyFilter
-    from solvers.dynamics import Unicycle3D
-    from solvers.grid import Grid
-
-    dyn = Unicycle3D(0.0, 0.5, 1.0, 0.1)
-    backend = GridBackend(dyn, Grid([0, 0, -math.pi], [1, 1, math.pi], (5, 5, 4)))
-    decision = SafetyFilter(backend, dyn)(torch.tensor([0.5, 0.5, 0.0]), torch.tensor([0.5, 0.3]))
-    assert decision.active and torch.equal(decision.action, torch.tensor([0.0, 0.0]))
-    backend.update(torch.ones(5, 5))
-    off_grid = SafetyFilter(backend, dyn)(torch.tensor([3.0, 0.5, 0.0]), torch.tensor([0.5, 0.3]))
-    assert off_grid.active and torch.isneginf(off_grid.value)
-    inside = SafetyFilter(backend, dyn, level=0.1)(torch.tensor([0.5, 0.5, 0.0]), torch.tensor([0.5, 0.3]))
-    assert not inside.active and torch.equal(inside.action, torch.tensor([0.5, 0.3]))
-
-
-def test_bad_overrides_get_one_line_errors():
-    from safelang.config import ConfigError, validate
-
-    cfg = compose()
-    cfg["perception"]["region"] = "blob"
-    with pytest.raises(ConfigError, match=r"perception.region='blob': choose from box, mask"):
-        validate(cfg)
-    proc = subprocess.run([sys.executable, "-m", "safelang.run", "filter.mode=gentle", "output.tensorboard=false"],
-                          capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2
-    assert "error: filter.mode='gentle': choose from closest, switch" in proc.stderr
-
-
 def test_neural_backend_runs_an_episode(tmp_path):
     results = run(compose("config=sim_hallway", "brt=neural", "brt.training.steps=120", "brt.training.pretrain_steps=30",
                           "brt.finetune.steps=20", "brt.calibration.samples=256", "sim.max_time=3.0"), tmp_path)
     assert results["complete"] and results["steps"] == 30
     assert len(results["brt_update_s"]) >= 1 and not results["errors"]
     assert {"results.json", "trajectory.csv", "plot.png", "config.yaml"} <= {p.name for p in tmp_path.iterdir()}
-
-
-def test_realtime_clock_runs_workers_on_threads(tmp_path):
-    import threading
-
-    from safelang.runtime.workers import Worker
-
-    worker = Worker("probe", clock="realtime")
-    assert worker.submit(0.0, threading.get_ident)
-    assert worker.busy and not worker.submit(0.0, threading.get_ident)      # one job at a time
-    done = None
-    while done is None:
-        done = worker.poll(0.0)
-    worker.close()
-    assert done.error is None and done.value != threading.get_ident()
-    results = run(compose("config=sim_hallway", "latency.clock=realtime", "sim.max_time=1.5"), tmp_path)
-    assert results["complete"] and results["steps"] == 15
-    assert results["detector_s"] and results["iou"] is not None and results["iou"] > 0   # a result arrived
-
-
-def test_fixed_clock_publishes_after_the_configured_latency():
-    from safelang.runtime.workers import Worker
-
-    worker = Worker("probe", clock="fixed", latency=0.3)
-    worker.submit(1.0, lambda: 42)
-    assert worker.poll(1.2) is None
-    done = worker.poll(1.3)
-    assert done.value == 42 and done.t == 1.0 and not worker.busy
-    measured = Worker("probe", clock="measured")
-    measured.submit(2.0, lambda: time.sleep(0.2) or 7)
-    assert measured.poll(2.1) is None                    # not the configured latency: the measured 0.2 s
-    done = measured.poll(3.0)
-    assert done.value == 7 and done.t == 2.0 and not measured.busy
-    failing = Worker("probe", clock="measured")
-    failing.submit(0.0, lambda: 1 / 0)
-    assert isinstance(failing.poll(10.0).error, ZeroDivisionError)
 
 
 def test_the_filter_alone_enforces_language_constraints_for_a_blind_planner(tmp_path):

@@ -3,9 +3,10 @@
 Rows tested elsewhere: a value update raising or returning NaN (test_closed_loop
 ``test_failed_or_nan_value_updates_keep_the_last_valid_one``), a detector raising (test_closed_loop
 ``test_detector_exceptions_are_logged_and_the_episode_goes_on``), NaN / inf / zero depth (test_perception
-``test_points_beyond_tau_dist_and_invalid_depth_are_dropped``), a NaN or off-grid pose (test_safety
-``test_off_grid_and_nan_states_get_the_fail_closed_action``), a pending constraint (test_safety
-``test_a_pending_constraint_is_respected_before_its_value_arrives``).
+``test_points_beyond_tau_dist_and_invalid_depth_are_dropped``), a NaN or off-grid pose (test_filter
+``test_off_grid_and_nan_states_get_the_fail_closed_action``), a pending constraint (test_backends
+``test_a_pending_constraint_is_respected_before_its_value_arrives``), bad config values and scene files
+(test_config).
 """
 import json
 import os
@@ -16,7 +17,7 @@ import threading
 
 import pytest
 
-from safelang.config import ConfigError, compose, validate
+from safelang.config import ConfigError, compose
 from safelang.run import run
 
 FAST = ["map.resolution=0.1", "brt.theta_cells=24", "planner.num_samples=512", "output.tensorboard=false",
@@ -61,36 +62,6 @@ def test_staleness_is_zero_once_the_value_catches_up(tmp_path):
     assert 1.5 <= results["value_staleness_s"]["max"] <= 2 * 1.5 + 0.5
 
 
-@pytest.mark.parametrize("override,message", [
-    ("seed=1.5", "seed=1.5: must be a non-negative integer"),
-    ("seed=abc", "seed='abc': must be a non-negative integer"),
-    ("brt=neural brt.checkpoint=/nonexistent/neural_value.pt",
-     "brt.checkpoint='/nonexistent/neural_value.pt': no such file"),
-    ("brt.settings.scheme=weno7", "brt.settings.scheme='weno7': choose from"),
-    ("filter.level=-5", "filter.level=-5: must be > 0"),
-    ("planner.temperature=0", "planner.temperature=0: must be > 0"),
-    ("detector.score_threshold=7", "detector.score_threshold=7: must be <= 1"),
-    ("latency.brt=-1", "latency.brt=-1: must be >= 0"),
-    ("robot.d_max=-0.1", "robot.d_max=-0.1: must be >= 0"),
-    ("planner.noise_sigma=[0.5]", "planner.noise_sigma=[0.5]: two positive"),
-    ("+planner.cost.teleport={weight:1}", "planner.cost.teleport: unknown cost term"),
-    ("filter.substeps=1.5", "filter.substeps=1.5: must be an integer"),
-    ("scene=nowhere", "scene='nowhere': choose from"),
-])
-def test_bad_config_values_get_one_line_errors(override, message):
-    with pytest.raises(ConfigError) as err:
-        validate(compose(*override.split()))
-    assert message in str(err.value) and "\n" not in str(err.value)
-
-
-@pytest.mark.parametrize("override,message", [("seed=1.5", "error: seed=1.5: must be a non-negative integer"),
-                                              ("brt=neural brt.checkpoint=/nonexistent.pt", "error: brt.checkpoint=")])
-def test_the_cli_turns_bad_values_into_exit_code_2(override, message):
-    proc = cli(*override.split())
-    assert proc.returncode == 2 and message in proc.stderr and "Traceback" not in proc.stderr
-    assert len(proc.stderr.strip().splitlines()) == 1
-
-
 def test_malformed_commands_are_kept_logged_and_never_crash(tmp_path):
     from safelang.perception.language import LanguageConstraints
 
@@ -109,21 +80,6 @@ def test_malformed_commands_are_kept_logged_and_never_crash(tmp_path):
     assert results["complete"] and results["steps"] == 30
     assert len(results["commands"]) == len(commands) and results["command_messages"]
     assert json.loads((tmp_path / "results.json").read_text())["command_messages"] == results["command_messages"]
-
-
-def test_a_scene_yaml_with_errors_is_a_one_line_error(tmp_path):
-    bad = tmp_path / "bad.yaml"
-    bad.write_text("name: bad\nroom: {size: [4, 3]}\nfurniture:\n  - {name: t, center: [1, 1], size: [0.5], colour: red}\n"
-                   "start: [0.5, 0.5, 0]\ngoal: [3, 2]\n")
-    with pytest.raises(ConfigError, match="unknown keys") as err:
-        validate(compose(f"scene={bad}"))
-    assert "\n" not in str(err.value)
-    broken = tmp_path / "broken.yaml"
-    broken.write_text("name: [unclosed\n")
-    with pytest.raises(ConfigError, match="broken.yaml"):
-        validate(compose(f"scene={broken}"))
-    with pytest.raises(ConfigError, match="no such file"):
-        validate(compose(f"scene={tmp_path / 'missing.yaml'}"))
 
 
 def test_an_unwritable_run_folder_fails_before_any_work(tmp_path):

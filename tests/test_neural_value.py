@@ -81,13 +81,13 @@ def test_neural_backend_trains_calibrates_and_fine_tunes():
                             dict(samples=256, horizon=1.0, false_safe_bound=0.05))
     assert not backend.ready and torch.isneginf(backend.value(torch.tensor([2.0, 2.0, 0.0])))
     report = backend.update(signed_distance(occ.numpy(), grid, robot_radius=0.18))
-    assert report.ok and backend.ready and backend.result.strategy == "fine-tune"
-    assert backend.delta >= 0 and backend.result.false_safe_rate <= 0.05
+    assert report.ok and backend.ready and backend.result.strategy == "train"
+    assert backend.delta >= 0 and backend.result.calibration.false_safe_rate <= 0.05
     assert float(backend.value(torch.tensor([2.0, 2.0, 0.0]))) > 0            # the middle of the room is safe
     assert torch.isneginf(backend.value(torch.tensor([9.0, 2.0, 0.0])))        # off the grid
     occ[18:22, 18:22] = True
     report = backend.update(signed_distance(occ.numpy(), grid, robot_radius=0.18))
-    assert report.ok and report.iterations == 30
+    assert report.ok and report.iterations == 30 and backend.result.strategy == "fine-tune"
     assert float(backend.value(torch.tensor([2.0, 2.0, 0.0]))) < 0            # now inside the new obstacle
 
 

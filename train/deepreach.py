@@ -6,8 +6,7 @@ Loss = mean |HJI-VI residual| on states and τ sampled from a curriculum ``τ �
 Fine-tuning continues from the previous weights *and optimiser* on the new margin, sampling a share of
 states densely around the changed region, under an iteration / wall-time budget.
 
-CLI: ``python -m train.deepreach brt=neural [config=NAME] [brt.training.steps=N] ...`` trains on the
-experiment's floor plan and writes ``neural_value.pt`` and TensorBoard events into the run folder.
+A library (no I/O beyond an optional TensorBoard ``writer``); its CLI is :mod:`safelang.pretrain`.
 """
 from __future__ import annotations
 
@@ -148,41 +147,3 @@ def fine_tune(model: NeuralValue, optimizer: torch.optim.Optimizer, dynamics: Co
     settings = replace(settings, curriculum_fraction=0.0)        # the model already spans the horizon
     opt, history = train(new, dynamics, margin, settings, optimizer=opt, pretrain=False, **kwargs)
     return new, opt, history
-
-
-def main() -> None:
-    import hydra
-    from omegaconf import OmegaConf
-
-    from safelang.run import CONFIG_DIR
-
-    @hydra.main(config_path=CONFIG_DIR, config_name="main", version_base="1.3")
-    def app(cfg) -> None:
-        from hydra.core.hydra_config import HydraConfig
-        from torch.utils.tensorboard import SummaryWriter
-
-        from safelang import experiments as ex
-        from safelang.sim import SimEnv
-        from models.neural_value import MarginField
-        from solvers.grid import signed_distance
-
-        plain = OmegaConf.to_container(cfg, resolve=True)
-        if plain["brt"]["backend"] != "neural":
-            raise SystemExit("error: brt=neural is needed to train the neural value function (python -m train.deepreach brt=neural)")
-        out = HydraConfig.get().runtime.output_dir
-        env = SimEnv(plain["scene"], render=False)
-        truth = env.ground_truth(plain["map"]["resolution"])
-        backend = ex.make_backend(plain, truth.spec)
-        g = signed_distance(truth.physical, backend.grid, robot_radius=ex.robot_radius(plain))
-        settings = TrainSettings(**plain["brt"]["training"])
-        writer = SummaryWriter(out)
-        _, history = train(backend.model, backend.dynamics, MarginField(backend.grid, g), settings, writer=writer)
-        writer.close()
-        torch.save(backend.model.state_dict(), f"{out}/neural_value.pt")
-        print(f"trained {history.steps} steps in {history.seconds:.1f} s, final loss {history.loss[-1]:.4f} -> {out}")
-
-    app()
-
-
-if __name__ == "__main__":
-    main()

@@ -1,6 +1,6 @@
 # @package _global_
 # What the simulated experiments share (the paper's simulation set-up).
-robot: {v_min: 0.1, v_max: 1.0, w_max: 1.0, d_max: 0.1, radius: 0.18}
+robot: {v_min: 0.1, v_max: 1.0, w_max: 1.0, d_max: 0.1, radius: null}   # radius [m], null: the robot description's base (locobot.xml)
 sim:
   dt: 0.1                    # 10 Hz control
   camera: default            # 320x240

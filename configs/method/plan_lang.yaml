@@ -1,2 +1,5 @@
+# the paper's methods: what the failure set, the planner and the safety filter know
 name: plan_lang
-planner_map: null      # inferred | slam | null (the method's default)
+language: true           # the failure set includes language constraints (a detector runs)
+filtered: false           # a safety filter shields the planner
+planner_map: inferred     # what the planner avoids: inferred (the failure set, with language) | slam (mapped obstacles)

@@ -1,2 +1,5 @@
+# the paper's methods: what the failure set, the planner and the safety filter know
 name: safe_slam
-planner_map: null      # inferred | slam | null (the method's default)
+language: false           # the failure set includes language constraints (a detector runs)
+filtered: true           # a safety filter shields the planner
+planner_map: slam     # what the planner avoids: inferred (the failure set, with language) | slam (mapped obstacles)

@@ -40,6 +40,9 @@ def changed_box(before: np.ndarray, after: np.ndarray) -> tuple[int, int, int, i
     return int(i.min()), int(i.max()) + 1, int(j.min()), int(j.max()) + 1
 
 
+REGIONS = ("mask", "box")            # what of a detection is projected (see ConstraintPredictor)
+
+
 class ConstraintPredictor:
     """Holds the semantic and physical layers of F̂ and updates them from observations and commands.
 
@@ -56,8 +59,8 @@ class ConstraintPredictor:
 
     def __init__(self, detector: Detector | None, spec: MapSpec, physical, region: str = "mask",
                  tau_dist: float = 3.0, floor_band=(-0.05, 0.3)) -> None:
-        if region not in ("mask", "box"):
-            raise ValueError(f"region must be 'mask' or 'box', got {region!r}")
+        if region not in REGIONS:
+            raise ValueError(f"region must be one of {', '.join(REGIONS)}, got {region!r}")
         self.detector, self.spec, self.physical_source = detector, spec, physical
         self.region, self.tau_dist, self.floor_band = region, float(tau_dist), floor_band
         self.language = LanguageConstraints()

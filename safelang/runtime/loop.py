@@ -1,5 +1,7 @@
-"""One closed-loop episode (DESIGN.md, "The loop"): sense → constraint predictor (worker) → value update
-(worker) → MPPI → safety filter → act, with every output written as it happens."""
+"""One episode (docs/design.md, "The loop"): sense → constraint predictor (worker) → value update (worker)
+→ MPPI → safety filter → act, with every output written as it happens. It runs against any
+:class:`~safelang.env.Env`: the simulator (closed loop) or a recorded sequence (open loop: the actions are
+logged, the poses come from the recording)."""
 from __future__ import annotations
 
 import contextlib
@@ -15,7 +17,8 @@ from safelang import experiments as ex
 from safelang.maps import area_ratio, iou
 from safelang.metrics import summarize
 from safelang.runtime.workers import Worker
-from safelang.telemetry import RunWriter, map_image, plot_run
+from safelang.env import Env
+from safelang.telemetry import RunWriter, detections_image, map_image, plot_run
 
 log = logging.getLogger(__name__)
 
@@ -31,22 +34,22 @@ def _progress(total: int, enabled: bool):
 
 
 class Episode:
-    """Runs one episode of ``cfg`` (a nested mapping; see ``configs/``) and writes into ``out_dir``."""
+    """Runs one episode of ``cfg`` (a nested mapping; see ``configs/``) and writes into ``out_dir``; ``env``
+    replaces the configured environment (:func:`safelang.experiments.make_env`)."""
 
-    def __init__(self, cfg, out_dir: str | Path) -> None:
+    def __init__(self, cfg, out_dir: str | Path, env: Env | None = None) -> None:
         self.cfg, self.out = cfg, Path(out_dir)
-        self.method = ex.method(cfg["method"]["name"])
-        # the nominal planner avoids the inferred failure set (language methods) or the mapped obstacles only;
-        # method.planner_map=slam gives safe_lang a language-blind planner, so the filter alone adds the constraints
-        planner_map = cfg["method"].get("planner_map") or ("inferred" if self.method.language else "slam")
-        self.planner_uses_language = planner_map == "inferred"
-        self.env = ex.make_env(cfg)
-        self.truth = self.env.ground_truth(cfg["map"]["resolution"])
-        self.spec = self.truth.spec
+        self.method = ex.method(cfg)
+        self.env = ex.make_env(cfg) if env is None else env
+        self.spec = self.env.spec
+        self.truth = self.env.ground_truth()
         self.radius = ex.robot_radius(cfg)
-        self.predictor = ex.make_predictor(cfg, self.env, self.spec, self.method)
+        self.predictor = ex.make_predictor(cfg, self.env, self.method)
         self.failure = self.predictor.failure.copy()                       # the latest *completed* F̂
-        self.planner = ex.make_planner(cfg, self.spec, self.env.scene.goal, self.failure)
+        # the nominal planner avoids the inferred failure set or the mapped obstacles only (method.planner_map);
+        # planner_map=slam gives safe_lang a language-blind planner, so the filter alone adds the constraints
+        self.planner = ex.make_planner(cfg)
+        self.plan_context = self._plan_context(self.predictor.physical_source.occupied)
         self.backend = ex.make_backend(cfg, self.spec) if self.method.filtered or cfg["sim"]["disturbance"] == "adversarial" else None
         self.filter = ex.make_filter(cfg, self.backend) if self.method.filtered else None
         lat = cfg["latency"]
@@ -59,7 +62,6 @@ class Episode:
                      self.filter.threshold)
         # the predictor needs images when it detects language constraints or maps obstacles from depth
         self.perceives = self.method.language or cfg["perception"]["mapping"] == "depth"
-        self.objects = [("floor", "")] + [(b.label, b.description) for b in self.env.scene.objects]
         self.commands = sorted(((float(c["t"]), c["text"]) for c in cfg.get("commands") or []), key=lambda c: c[0])
         self.brt_pending = False
         self.log = {"brt_update_s": [], "detector_s": [], "errors": [], "value_updates": []}
@@ -83,6 +85,10 @@ class Episode:
 
         if sys.stdin is not None and sys.stdin.isatty():
             threading.Thread(target=read, daemon=True, name="stdin-commands").start()
+
+    def _plan_context(self, physical: np.ndarray):
+        occupied = self.failure if self.method.planner_map == "inferred" else physical
+        return ex.plan_context(self.env.goal, occupied, self.spec, self.radius)
 
     # --- the slow parts --------------------------------------------------------------------------------
     def _margin(self, failure: np.ndarray) -> torch.Tensor:
@@ -128,15 +134,14 @@ class Episode:
                     self.log["detector_s"].append(update.detector_s)
                     writer.scalar("update/detector_s", update.detector_s, step)
                 if update.detections is not None and len(update.detections):
-                    writer.image("camera/detections", self._detections_image(update.detections), step)
+                    writer.image("camera/detections", detections_image(self._perceived.rgb, update.detections), step)
                 if update.changed is not None:
                     changed = int((update.failure != self.failure).sum())
                     self.failure = update.failure.copy()
                     self._failure_times.append(t)
                     writer.scalar("update/changed_cells", changed, step)
                     writer.image("map/failure_set", map_image(self.spec, [(self.failure, (60, 60, 220))]), step)
-                    if self.planner_uses_language:
-                        ex.set_planner_map(self.planner, self.failure, self.spec, self.radius)
+                    self.plan_context = self._plan_context(update.physical)
                     if self.method.filtered:
                         self._request_brt(t)
         done = self.brt_worker.poll(t)
@@ -149,7 +154,7 @@ class Episode:
                     raise done.error
                 self.backend.publish(done.value)
                 self._value_version = self._brt_version
-                record.update(published_t=t, strategy=getattr(done.value, "strategy", None))
+                record.update(published_t=t, strategy=done.value.strategy)
                 self.log["brt_update_s"].append(done.seconds)
                 writer.scalar("update/brt_s", done.seconds, step)
                 writer.scalar("update/brt_iterations", done.value.iterations, step)
@@ -166,29 +171,16 @@ class Episode:
             return
         obs = self.env.render()
         self._perceived = obs
-        self.detector_worker.submit(t, self.predictor.observe, obs, segmentation=obs.segmentation, objects=self.objects)
-
-    def _detections_image(self, detections) -> np.ndarray:
-        import cv2
-
-        img = np.ascontiguousarray(self._perceived.rgb[..., ::-1])
-        for k in range(len(detections)):
-            x0, y0, x1, y1 = (int(v) for v in detections.boxes[k].tolist())
-            cv2.rectangle(img, (x0, y0), (x1, y1), (0, 0, 255), 2)
-            label = detections.labels[k] if detections.labels else str(int(detections.query_index[k]))
-            cv2.putText(img, f"{label} {float(detections.scores[k]):.2f}", (x0, max(10, y0 - 3)),
-                        cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 255), 1, cv2.LINE_AA)
-        return img
+        self.detector_worker.submit(t, self.predictor.observe, obs, segmentation=obs.segmentation,
+                                    objects=self.env.objects)
 
     def _brt_slice(self, theta: float) -> np.ndarray | None:
-        if self.backend is None or not self.backend.ready:
-            return None
-        k = int(round((theta + np.pi) / (2 * np.pi) * self.backend.grid.shape[2])) % self.backend.grid.shape[2]
-        return (self.backend.values[..., k] <= 0).numpy()
+        s = None if self.backend is None else self.backend.unsafe_slice(theta)
+        return None if s is None else s.numpy()
 
     def _brt_image(self):
-        s = self._brt_slice(float(self.env.pose[2]))
-        return map_image(self.spec, [(s, (240, 160, 90)), (self.truth.physical, (80, 80, 80))])
+        layers = [(self._brt_slice(float(self.env.pose[2])), (240, 160, 90))]
+        return map_image(self.spec, layers + [(self.predictor.physical_source.occupied, (80, 80, 80))])
 
     # --- the loop ----------------------------------------------------------------------------------------
     def run(self, progress: bool = False) -> dict:
@@ -203,7 +195,7 @@ class Episode:
         try:
             obs = env.reset(cfg["seed"])
             self.initial_value()
-            if sim["disturbance"] == "adversarial" and self.backend is not None:     # the value's worst case
+            if sim["disturbance"] == "adversarial" and self.backend is not None:     # the value's worst case (sim)
                 env.disturbance = lambda pose: self.backend.worst_disturbance(
                     torch.tensor(pose, dtype=torch.float32)).numpy()
             if self.realtime:
@@ -211,6 +203,8 @@ class Episode:
             wall_start = time.perf_counter()
             with _progress(max_steps, progress) as bar:
                 for step in range(max_steps):
+                    if env.done:                  # a replay ran out of data
+                        break
                     t = env.t
                     if self.realtime:             # hold the control period in wall-clock time
                         time.sleep(max(0.0, wall_start + t - time.perf_counter()))
@@ -225,7 +219,7 @@ class Episode:
                         self._perceive(t)
                     state = torch.tensor(env.pose, dtype=torch.float32)
                     start = time.perf_counter()
-                    a_nom = self.planner.command(state)
+                    a_nom = self.planner.command(state, self.plan_context)
                     filter_start = time.perf_counter()
                     if self.filter is not None:
                         decision = self.filter(state, a_nom)
@@ -238,18 +232,20 @@ class Episode:
                            "v_nom": float(a_nom[0]), "w_nom": float(a_nom[1]), "v": float(action[0]),
                            "w": float(action[1]), "V": value, "filter_active": active,
                            "plan_time_s": end - start, "filter_time_s": end - filter_start,
-                           "speed": float(action[0]), "in_collision": bool(obs.in_collision),
-                           "in_semantic": self._in_semantic(env.pose), "value_staleness_s": self.staleness(t)}
+                           "speed": float(action[0]), "value_staleness_s": self.staleness(t)}
+                    contact = env.contact(env.pose)
+                    row["in_collision"], row["in_semantic"] = (None, None) if contact is None else contact
                     self.max_staleness = max(self.max_staleness, row["value_staleness_s"])
                     rows.append(row)
                     writer.step(step, row)
                     obs = env.step(action.numpy())
                     if bar is not None:
                         bar.update(1)
-                    if np.linalg.norm(env.pose[:2] - np.asarray(env.scene.goal)) <= sim["goal_tolerance"]:
+                    if np.linalg.norm(env.pose[:2] - np.asarray(env.goal)) <= sim["goal_tolerance"] and not reached:
                         reached, t_goal = True, env.t
-                        break
-                    if obs.in_collision and sim["stop_on_collision"]:
+                        if env.closed_loop:
+                            break
+                    if obs.in_collision and sim["stop_on_collision"] and env.closed_loop:
                         rows[-1]["in_collision"] = True
                         break
         except KeyboardInterrupt:
@@ -268,36 +264,35 @@ class Episode:
             env.close()
         return results
 
-    def _in_semantic(self, pose) -> bool:
-        xy = np.asarray(pose[:2], dtype=np.float64)
-        return any(float(b.distance(xy)) < self.radius for b in self.env.scene.semantic)
-
     def _results(self, rows, reached, t_goal, status) -> dict:
         semantic = self.failure & ~self.predictor.physical_source.occupied
         lang = self.method.language
-        out = {"method": self.method.name, "scene": self.env.scene.name, "seed": int(self.cfg["seed"]),
+        out = {"method": self.method.name, "scene": self.env.name, "seed": int(self.cfg["seed"]),
+               "env": self.cfg["env"]["name"], "actions_applied": bool(self.env.closed_loop),
                "commands": [{"t": t, "text": text if isinstance(text, str) else repr(text)} for t, text in self.commands],
                "command_messages": list(self.predictor.language.messages), "status": status,
                "complete": status == "complete", "steps": len(rows)}
-        out.update(summarize(rows, self.env.scene.goal, reached, t_goal, self.method.filtered))
+        out.update(summarize(rows, self.env.goal, reached, t_goal, self.method.filtered))
         out.update({"brt_update_s": self.log["brt_update_s"], "detector_s": self.log["detector_s"],
                     "value_updates": self.log["value_updates"],
                     "value_staleness_s": {"max": self.max_staleness, "final": self.staleness(rows[-1]["t"]) if rows else 0.0},
                     "filter_level": None if self.filter is None else
                     {"level_m": self.filter.level, "minimum_m": self.filter.minimum_level},
-                    "iou": iou(semantic, self.truth.semantic) if lang else None,
-                    "area_ratio": area_ratio(semantic, self.truth.semantic) if lang else None,
+                    "iou": iou(semantic, self.truth.semantic) if lang and self.truth is not None else None,
+                    "area_ratio": area_ratio(semantic, self.truth.semantic) if lang and self.truth is not None else None,
+                    "inferred_failure": {"cells": int(self.failure.sum()), "semantic_cells": int(semantic.sum()),
+                                         "area_m2": float(self.failure.sum() * self.spec.resolution ** 2),
+                                         "file": "failure_set.npy"},
+                    "value_backend": None if self.backend is None else self.backend.diagnostics(),
                     "errors": self.log["errors"]})
-        if self.backend is not None and getattr(self.backend, "result", None) is not None and hasattr(self.backend, "delta"):
-            out["neural_calibration"] = {"delta": self.backend.delta, "calibrated_delta": self.backend.result.calibrated_delta,
-                                         "false_safe_rate": self.backend.result.false_safe_rate,
-                                         "unsafe_rate": self.backend.result.unsafe_rate}
         return out
 
     def _plot(self, rows) -> None:
         traj = np.array([[r["x"], r["y"]] for r in rows]) if rows else np.zeros((0, 2))
         active = np.array([r["filter_active"] for r in rows], dtype=bool)
         theta = rows[-1]["theta"] if rows else 0.0
-        plot_run(self.out / "plot.png", self.spec, self.truth.physical, self.truth.semantic, self.failure,
-                 self._brt_slice(theta), traj, active, self.env.scene.goal,
-                 f"{self.env.scene.name} / {self.method.name}")
+        np.save(self.out / "failure_set.npy", self.failure)
+        truth = self.truth
+        plot_run(self.out / "plot.png", self.spec, self.predictor.physical_source.occupied if truth is None else truth.physical,
+                 None if truth is None else truth.semantic, self.failure, self._brt_slice(theta), traj, active,
+                 self.env.goal, f"{self.env.name} / {self.method.name}" + ("" if self.env.closed_loop else " (replay)"))

@@ -86,6 +86,9 @@ def _deadline(seconds: float | None, name: str):
         signal.signal(signal.SIGALRM, previous)
 
 
+CLOCKS = ("fixed", "measured", "realtime")      # see the module docstring
+
+
 class Worker:
     """A single-slot asynchronous worker (see the module docstring for the clocks).
 
@@ -97,8 +100,8 @@ class Worker:
     """
 
     def __init__(self, name: str, clock: str = "fixed", latency: float = 0.0, timeout: float | None = None) -> None:
-        if clock not in ("fixed", "measured", "realtime"):
-            raise ValueError(f"clock must be 'fixed', 'measured' or 'realtime', got {clock!r}")
+        if clock not in CLOCKS:
+            raise ValueError(f"clock must be one of {', '.join(CLOCKS)}, got {clock!r}")
         if timeout is not None and not timeout > 0:
             raise ValueError(f"timeout must be positive or None, got {timeout!r}")
         self.name, self.clock, self.latency, self.timeout = name, clock, float(latency), timeout

@@ -128,6 +128,9 @@ class FilterDecision:
     value: Tensor           # (...) V(s) (-inf off the grid or before any value exists)
 
 
+MODES = ("switch", "closest")        # see the module docstring
+
+
 class SafetyFilter:
     """Shields a nominal action with a value backend (``ready``, ``value``, ``margin``, ``gradient``).
 
@@ -145,8 +148,8 @@ class SafetyFilter:
 
     def __init__(self, backend, dynamics: Unicycle3D, level: float = 0.1, mode: str = "switch", dt: float = 0.1,
                  margin_error: float = 0.0, candidates: int = 11, substeps: int = 8, reserve: float = 0.02) -> None:
-        if mode not in ("switch", "closest"):
-            raise ValueError(f"filter mode must be 'switch' or 'closest', got {mode!r}")
+        if mode not in MODES:
+            raise ValueError(f"filter mode must be one of {', '.join(MODES)}, got {mode!r}")
         self.backend, self.dynamics, self.level, self.mode, self.dt = backend, dynamics, float(level), mode, float(dt)
         self.reserve = float(reserve)
         self.check = HoldCheck(dynamics, dt, substeps, margin_error)

@@ -3,50 +3,19 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 import torch
 
+from safelang.env import GroundTruth, Observation
 from safelang.maps import MapSpec, rasterize
 from safelang.sim.mjcf import scene_mjcf
 from safelang.sim.robot import CAMERA_NAME, JOINTS, ROBOT_RADIUS, CameraSpec, camera_spec, world_from_camera
 from safelang.sim.scenes import Scene, load_scene
 
 Disturbance = Callable[[np.ndarray], np.ndarray]
-
-
-@dataclass
-class Observation:
-    """One sensor reading.
-
-    ``rgb`` ``(H, W, 3)`` uint8; ``depth`` ``(H, W)`` float32 metres along the optical axis (0 where nothing
-    was hit within the far plane); ``segmentation`` ``(H, W)`` int: the index into :attr:`SimEnv.object_names`
-    (0 = floor, -1 = nothing / the robot itself); ``pose`` ``(3,)`` (x, y, θ); ``intrinsics`` ``(3, 3)``;
-    ``world_from_camera`` ``(4, 4)`` (OpenCV optical frame: x right, y down, z forward); ``t`` [s];
-    ``in_collision``: the robot's disc overlaps a physical obstacle. Images are ``None`` when not rendered.
-    """
-
-    rgb: np.ndarray | None
-    depth: np.ndarray | None
-    segmentation: np.ndarray | None
-    pose: np.ndarray
-    intrinsics: np.ndarray
-    world_from_camera: np.ndarray
-    t: float
-    in_collision: bool
-
-
-@dataclass
-class GroundTruth:
-    """Rasterised failure sets on ``spec``: ``physical`` (walls + furniture — the floor plan and what
-    mapping sees), ``semantic`` (the language constraints' objects) and their ``union`` F*; ``(W, H)`` bool."""
-
-    spec: MapSpec
-    physical: np.ndarray
-    semantic: np.ndarray
-    union: np.ndarray
+DISTURBANCES = ("none", "uniform")   # or a callable (see SimEnv)
 
 
 def unicycle_step(pose: np.ndarray, v: float, w: float, d: np.ndarray, dt: float) -> np.ndarray:
@@ -63,7 +32,7 @@ def unicycle_step(pose: np.ndarray, v: float, w: float, d: np.ndarray, dt: float
 
 
 class SimEnv:
-    """A scene rendered by MuJoCo around a kinematically driven LoCoBot-like base.
+    """A scene rendered by MuJoCo around a kinematically driven LoCoBot-like base (an :class:`~safelang.env.Env`).
 
     Args:
         scene: a :class:`~safelang.sim.scenes.Scene` or a shipped scene's name.
@@ -75,20 +44,26 @@ class SimEnv:
             callable ``pose (3,) -> d (2,)`` (e.g. the worst case from a value function), clipped to the box.
         pan, tilt: camera head angles [rad] (tilt > 0 looks down).
         render: render images on every step (``False``: only on :meth:`render`).
+        radius: the robot's disc [m] in the collision test (default: the robot description's base).
+        resolution: the map's cells [m] (:attr:`spec`, :meth:`floor_plan`, :meth:`ground_truth`).
     """
+
+    closed_loop = True
+    done = False
 
     def __init__(self, scene: Scene | str = "hallway", camera: str | CameraSpec = "default", dt: float = 0.1,
                  v_min: float = 0.1, v_max: float = 1.0, w_max: float = 1.0, d_max: float = 0.1,
                  disturbance: str | Disturbance = "none", pan: float = 0.0, tilt: float = 0.45,
-                 render: bool = True) -> None:
+                 render: bool = True, radius: float = ROBOT_RADIUS, resolution: float = 0.1) -> None:
         os.environ.setdefault("MUJOCO_GL", "egl")
         import mujoco
 
         self.scene = load_scene(scene) if isinstance(scene, str) else scene
         self.camera = camera_spec(camera)
-        if not dt > 0 or v_min > v_max or w_max < 0 or d_max < 0:
-            raise ValueError(f"bad stepping parameters dt={dt}, v=[{v_min}, {v_max}], w_max={w_max}, d_max={d_max}")
-        if not (disturbance in ("none", "uniform") or callable(disturbance)):
+        if not dt > 0 or v_min > v_max or w_max < 0 or d_max < 0 or not radius > 0:
+            raise ValueError(f"bad stepping parameters dt={dt}, v=[{v_min}, {v_max}], w_max={w_max}, d_max={d_max}, "
+                             f"radius={radius}")
+        if not (disturbance in DISTURBANCES or callable(disturbance)):
             raise ValueError(f"disturbance must be 'none', 'uniform' or a callable, got {disturbance!r}")
         self.dt, self.v_min, self.v_max, self.w_max, self.d_max = dt, v_min, v_max, w_max, d_max
         self.disturbance, self.pan, self.tilt, self.render_every_step = disturbance, pan, tilt, render
@@ -96,6 +71,9 @@ class SimEnv:
         self.model = mujoco.MjModel.from_xml_string(scene_mjcf(self.scene, self.camera))
         self.data = mujoco.MjData(self.model)
         self._qpos = [self.model.joint(j).qposadr[0] for j in JOINTS]
+        self.radius, self.name, self.goal = float(radius), self.scene.name, tuple(self.scene.goal)
+        self.spec = MapSpec.covering((0.0, 0.0), self.scene.size, resolution)
+        self.objects = [("floor", "")] + [(b.label, b.description) for b in self.scene.objects]
         self.object_names = ["floor"] + [b.name for b in self.scene.objects]
         self._geom_to_object = np.full(self.model.ngeom + 1, -1, dtype=np.int64)   # last slot: "no geom" (-1)
         for index, name in enumerate(self.object_names):
@@ -180,15 +158,28 @@ class SimEnv:
         return pose
 
     # --- ground truth ------------------------------------------------------------------------------------
-    def in_collision(self, pose, radius: float = ROBOT_RADIUS) -> bool:
-        """Exact disc-rectangle test: the robot's disc at ``pose`` overlaps a physical obstacle."""
-        xy = np.asarray(pose, dtype=np.float64)[:2]
-        return any(float(box.distance(xy)) < radius for box in self.scene.physical)
+    def in_collision(self, pose, radius: float | None = None) -> bool:
+        """Exact disc-rectangle test: the robot's disc (``radius``, default :attr:`radius`) at ``pose``
+        overlaps a physical obstacle."""
+        return self._overlaps(self.scene.physical, pose, radius)
 
-    def ground_truth(self, resolution: float = 0.1) -> GroundTruth:
-        """F* rasterised at ``resolution`` over the room, conservatively: a cell is in a set when any part of
-        it overlaps a footprint (:func:`safelang.maps.rasterize`)."""
-        spec = MapSpec.covering((0.0, 0.0), self.scene.size, resolution)
+    def contact(self, pose) -> tuple[bool, bool]:
+        """``(physical, semantic)``: the robot's disc at ``pose`` overlaps an obstacle / a semantic object."""
+        return self._overlaps(self.scene.physical, pose), self._overlaps(self.scene.semantic, pose)
+
+    def _overlaps(self, boxes, pose, radius: float | None = None) -> bool:
+        xy = np.asarray(pose, dtype=np.float64)[:2]
+        r = self.radius if radius is None else radius
+        return any(float(box.distance(xy)) < r for box in boxes)
+
+    def floor_plan(self) -> np.ndarray:
+        """The walls and furniture on :attr:`spec` (the SLAM prior), conservatively rasterised."""
+        return rasterize(self.scene.physical, self.spec)
+
+    def ground_truth(self, resolution: float | None = None) -> GroundTruth:
+        """F* rasterised over the room (on :attr:`spec`, or at ``resolution``), conservatively: a cell is in a
+        set when any part of it overlaps a footprint (:func:`safelang.maps.rasterize`)."""
+        spec = self.spec if resolution is None else MapSpec.covering((0.0, 0.0), self.scene.size, resolution)
         physical = rasterize(self.scene.physical, spec)
         semantic = rasterize(self.scene.semantic, spec)
         return GroundTruth(spec, physical, semantic, physical | semantic)

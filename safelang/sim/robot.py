@@ -11,7 +11,17 @@ ROBOT_XML = Path(__file__).with_name("assets") / "locobot.xml"
 JOINTS = ("base_x", "base_y", "base_yaw", "pan", "tilt")     # the chain's joint order
 CAMERA_FRAME = "camera_optical"                              # OpenCV optical frame: x right, y down, z forward
 CAMERA_NAME = "rgbd"
-ROBOT_RADIUS = 0.18                                          # [m], the base's footprint
+
+
+def _base_radius(path: Path = ROBOT_XML) -> float:
+    """The radius [m] of the base's cylinder (geom ``robot_base``) in the robot description."""
+    import xml.etree.ElementTree as ET
+
+    geom = ET.parse(path).getroot().find(".//geom[@name='robot_base']")
+    return float(geom.get("size").split()[0])
+
+
+ROBOT_RADIUS = _base_radius()                                # [m], the base's footprint (the MJCF's robot_base)
 
 
 @dataclass(frozen=True)

@@ -105,7 +105,8 @@ class Scene:
 _BOX_KEYS = {"name", "center", "size", "height", "yaw", "label", "description", "rgba", "pattern"}
 
 
-def _box(spec: dict[str, Any], kind: str, scene: str, default_height: float) -> Box:
+def parse_box(spec: dict[str, Any], kind: str, scene: str, default_height: float) -> Box:
+    """A :class:`Box` from its YAML mapping (``kind`` and ``scene`` name it in errors)."""
     unknown = set(spec) - _BOX_KEYS
     if unknown:
         raise ValueError(f"scene {scene!r}: {kind} entry {spec.get('name', '?')!r} has unknown keys {sorted(unknown)}")
@@ -140,10 +141,10 @@ def parse_scene(data: dict[str, Any]) -> Scene:
     size = tuple(float(v) for v in room["size"])
     height = float(room.get("wall_height", 1.0))
     walls = boundary_walls(size, float(room.get("wall_thickness", 0.1)), height)
-    walls += tuple(_box({"label": "wall", **w}, "walls", name, height) for w in data.get("walls") or ())
-    furniture = tuple(_box(f, "furniture", name, 0.8) for f in data.get("furniture") or ())
-    semantic = tuple(_box(s, "semantic", name, 0.01) for s in data.get("semantic") or ())
-    visual = tuple(_box(v, "visual", name, 0.01) for v in data.get("visual") or ())
+    walls += tuple(parse_box({"label": "wall", **w}, "walls", name, height) for w in data.get("walls") or ())
+    furniture = tuple(parse_box(f, "furniture", name, 0.8) for f in data.get("furniture") or ())
+    semantic = tuple(parse_box(s, "semantic", name, 0.01) for s in data.get("semantic") or ())
+    visual = tuple(parse_box(v, "visual", name, 0.01) for v in data.get("visual") or ())
     names = [b.name for b in walls + furniture + semantic + visual]
     if len(set(names)) != len(names):
         raise ValueError(f"scene {name!r}: object names must be unique, got {names}")

@@ -13,7 +13,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from safelang.sim.env import GroundTruth, Observation, SimEnv
+from safelang.env import GroundTruth, Observation
+from safelang.sim.env import SimEnv
+from safelang.sim.robot import ROBOT_RADIUS
 from safelang.sim.scenes import available_scenes
 
 PALETTE = np.array([[200, 200, 200]] + [[int(c) for c in cv2.applyColorMap(np.uint8([[i * 37 % 255]]),
@@ -56,7 +58,7 @@ def top_down(truth: GroundTruth, pixels_per_metre: float = 60.0) -> tuple[np.nda
     return np.ascontiguousarray(img), to_px
 
 
-def draw_pose(img: np.ndarray, to_px, pose, colour, radius_m: float = 0.18, ppm: float = 60.0) -> None:
+def draw_pose(img: np.ndarray, to_px, pose, colour, radius_m: float, ppm: float = 60.0) -> None:
     x, y, th = pose
     cv2.circle(img, to_px(x, y), int(radius_m * ppm), colour, 2, cv2.LINE_AA)
     cv2.line(img, to_px(x, y), to_px(x + 0.35 * math.cos(th), y + 0.35 * math.sin(th)), colour, 2, cv2.LINE_AA)
@@ -75,7 +77,7 @@ def scene_sheet(env: SimEnv, obs: Observation) -> np.ndarray:
     for s in (-1, 1):
         a = th + s * hfov / 2 + env.pan
         cv2.line(topdown, to_px(x, y), to_px(x + 3 * math.cos(a), y + 3 * math.sin(a)), (0, 160, 0), 1, cv2.LINE_AA)
-    draw_pose(topdown, to_px, obs.pose, (0, 150, 0))
+    draw_pose(topdown, to_px, obs.pose, (0, 150, 0), env.radius)
     cv2.drawMarker(topdown, to_px(*env.scene.goal), (200, 80, 0), cv2.MARKER_STAR, 18, 2)
     cv2.putText(topdown, f"{env.scene.name}: F* = physical (grey) + semantic (red)", (8, 18),
                 cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
@@ -89,9 +91,10 @@ def main(argv=None) -> Path:
     ap.add_argument("scene", choices=available_scenes())
     ap.add_argument("--out", type=Path, default=None, help="PNG path (default: SCENE.png)")
     ap.add_argument("--camera", default="default")
+    ap.add_argument("--radius", type=float, default=ROBOT_RADIUS, help="the robot's disc [m]")
     args = ap.parse_args(argv)
     out = args.out or Path(f"{args.scene}.png")
-    with SimEnv(args.scene, camera=args.camera) as env:
+    with SimEnv(args.scene, camera=args.camera, radius=args.radius) as env:
         sheet = scene_sheet(env, env.reset(0))
     out.parent.mkdir(parents=True, exist_ok=True)
     if not cv2.imwrite(str(out), sheet):

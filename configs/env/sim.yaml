@@ -1,0 +1,2 @@
+# the MuJoCo simulator, closed loop: the scene is `scene`, actions move the robot
+name: sim

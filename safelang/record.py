@@ -1,0 +1,110 @@
+"""Record an RGB-D sequence from the simulator in the TUM layout (:mod:`safelang.sequence.tum`):
+
+    python -m safelang.record config=NAME --out DIR [--period S] [key=value ...]
+
+drives the configured episode (method, commands, seed) closed-loop and writes a frame — colour, depth,
+segmentation, the camera pose — every ``--period`` seconds of simulated time (default: every control step),
+with ``sequence.yaml`` holding the intrinsics, the camera mount, the map, the floor plan, the goal and the
+ground-truth footprints. ``DIR/run/`` holds the recording episode's own outputs. Replay it with
+``python -m safelang.run env=sequence env.path=DIR``.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from safelang.sequence.tum import FrameRecord, SequenceWriter, box_dict  # noqa: E402
+
+
+def sequence_meta(env, cfg: dict) -> dict:
+    """``sequence.yaml`` for a recording of :class:`~safelang.sim.SimEnv` ``env`` under ``cfg``."""
+    from safelang.sim.robot import world_from_camera
+
+    cam = env.camera
+    mount = world_from_camera([0.0, 0.0, 0.0], env.pan, env.tilt).numpy()     # the base at the origin
+    spec = env.spec
+    return {"name": env.name,
+            "camera": {"width": cam.width, "height": cam.height, "fx": float(cam.fx), "fy": float(cam.fy),
+                       "cx": float(cam.cx), "cy": float(cam.cy)},
+            "base_from_camera": mount.tolist(),
+            "map": {"origin": list(spec.origin), "resolution": spec.resolution, "shape": list(spec.shape)},
+            "goal": [float(g) for g in env.goal],
+            "objects": [list(o) for o in env.objects],
+            "ground_truth": {"physical": [box_dict(b) for b in env.scene.physical],
+                             "semantic": [box_dict(b) for b in env.scene.semantic]},
+            "recorded_with": {"method": cfg["method"]["name"], "seed": int(cfg["seed"]), "dt": env.dt,
+                              "commands": list(cfg.get("commands") or [])}}
+
+
+class Recorder:
+    """An :class:`~safelang.env.Env` that passes everything to ``env`` and writes a frame into ``writer``
+    at reset and whenever ``period`` [s] of simulated time has passed since the last one."""
+
+    def __init__(self, env, writer: SequenceWriter, period: float) -> None:
+        self.__dict__.update(_env=env, _writer=writer, _period=float(period), _last=None)
+
+    def __getattr__(self, name: str):
+        return getattr(self._env, name)
+
+    def __setattr__(self, name: str, value) -> None:       # e.g. the loop's adversarial ``disturbance``
+        setattr(self._env, name, value)
+
+    def reset(self, seed: int | None = 0):
+        obs = self._env.reset(seed)
+        self.__dict__["_last"] = None
+        self._record()
+        return obs
+
+    def step(self, action):
+        obs = self._env.step(action)
+        if self._env.t - self._last >= self._period - 1e-9:
+            self._record()
+        return obs
+
+    def _record(self) -> None:
+        o = self._env.render()
+        self._writer.write(FrameRecord(o.t, o.rgb, o.depth, o.segmentation, o.world_from_camera))
+        self.__dict__["_last"] = o.t
+
+    def close(self) -> None:
+        self._writer.close()
+        self._env.close()
+
+
+def main(argv: list[str] | None = None) -> Path:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, required=True, help="the sequence folder to write")
+    ap.add_argument("--period", type=float, default=None, help="s of simulated time between frames (default: sim.dt)")
+    args, overrides = ap.parse_known_args(argv)
+    from safelang import experiments as ex
+    from safelang.config import ConfigError, compose, validate
+    from safelang.run import run, unwritable
+
+    try:
+        cfg = compose(*overrides)
+        validate(cfg)
+        if cfg["env"]["name"] != "sim":
+            raise ConfigError("env: only the simulator (env=sim) records sequences")
+        problem = unwritable(args.out)
+        if problem:
+            raise ConfigError(problem)
+        period = cfg["sim"]["dt"] if args.period is None else args.period
+        if not period > 0:
+            raise ConfigError(f"--period={period}: must be > 0 s")
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        raise SystemExit(2) from None
+    env = ex.make_env(cfg)
+    writer = SequenceWriter(args.out, sequence_meta(env, cfg), floor_plan=env.floor_plan())
+    results = run(cfg, args.out / "run", env=Recorder(env, writer, period))
+    print(f"recorded {writer.frames} frames of {results['scene']} ({results['steps']} steps, "
+          f"reached_goal={results['reached_goal']}) -> {args.out}")
+    return args.out
+
+
+if __name__ == "__main__":
+    main()

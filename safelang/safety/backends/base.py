@@ -1,0 +1,229 @@
+"""The value-backend protocol the loop, the filter and the verification use, and what both backends share.
+
+A backend turns a failure margin ``g`` (``(nx, ny)`` [m] on the solver grid's ``(x, y)`` nodes) into a value
+function ``V`` and answers queries about the latest *valid* one:
+
+* ``compute(margin) -> update`` is the slow part (a solve, a fine-tune); it does not touch what is in force,
+  so it runs on a worker; ``publish(update)`` swaps it in (checked: NaN values are rejected).
+  ``update(margin)`` does both and fails closed — a failed update is reported, the previous value stays.
+* ``expect(margin)`` announces the margin a pending update computes; until it is published the queries
+  respect the failure set that is already known: ``value = min(V_old, g_new)``, ``margin = min(g_old, g_new)``.
+  That never calls a state inside the new failure set safe, and a removed constraint stays avoided until
+  its value is published; it does *not* make ``{V > level}`` control-invariant for the new set (the new
+  tube is missing), so the robot may still reach a state from which contact with a new constraint cannot be
+  avoided before its value arrives.
+* ``value``, ``margin`` ``(..., 3) → (...)``; ``gradient`` ``(..., 3) → (..., 3)``; ``safe_control``,
+  ``worst_disturbance`` ``(..., 3) → (..., 2)``. Before the first publish, off the grid and at NaN states the
+  value and margin are ``-inf`` (unsafe) and the gradient NaN.
+* ``values`` (the published value on the grid nodes, for plots), ``unsafe_slice(θ)`` and ``diagnostics()``
+  (what results.json reports about the backend).
+"""
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
+
+import torch
+from torch import Tensor
+
+from solvers.dynamics import ControlAffineDynamics
+from solvers.grid import Grid
+from solvers.hji.sampled import SampledDataResult, sampled_data_value
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class UpdateReport:
+    """One value update: ``ok`` (published), wall ``seconds``, solver ``iterations``, the ``strategy``
+    (cold / warm / local / unchanged / fine-tune) and an ``error`` message when it failed."""
+
+    ok: bool
+    seconds: float
+    iterations: int = 0
+    strategy: str = ""
+    error: str = ""
+
+
+@runtime_checkable
+class ValueUpdate(Protocol):
+    """What ``compute`` returns and ``publish`` takes: the grid ``values``, the ``margin`` they are for, the
+    work done (``iterations``) and how (``strategy``)."""
+
+    values: Tensor
+
+    @property
+    def margin(self) -> Tensor: ...
+    @property
+    def iterations(self) -> int: ...
+    @property
+    def strategy(self) -> str: ...
+
+
+@runtime_checkable
+class ValueBackend(Protocol):
+    """The value function as the loop and the filter use it (module docstring)."""
+
+    grid: Grid
+    dynamics: ControlAffineDynamics
+
+    @property
+    def ready(self) -> bool: ...
+    @property
+    def values(self) -> Tensor | None: ...
+    def compute(self, margin: Tensor) -> ValueUpdate: ...
+    def publish(self, update: ValueUpdate) -> None: ...
+    def update(self, margin: Tensor) -> UpdateReport: ...
+    def expect(self, margin: Tensor | None) -> None: ...
+    def value(self, s: Tensor) -> Tensor: ...
+    def margin(self, s: Tensor) -> Tensor: ...
+    def gradient(self, s: Tensor) -> Tensor: ...
+    def safe_control(self, s: Tensor) -> Tensor: ...
+    def worst_disturbance(self, s: Tensor) -> Tensor: ...
+    def unsafe_slice(self, theta: float) -> Tensor | None: ...
+    def diagnostics(self) -> dict[str, Any]: ...
+
+
+class MarginQuery:
+    """A failure margin ``g`` on the grid's ``(x, y)`` nodes, queried at states ``(..., n)`` → ``(...)`` [m]
+    by bilinear interpolation; ``-inf`` off the grid and for NaN states (unsafe)."""
+
+    def __init__(self, grid: Grid, margin: Tensor) -> None:
+        g = torch.as_tensor(margin, dtype=grid.dtype)
+        self.margin = g if g.ndim == 2 else g[..., 0]
+        self.plane = Grid(grid.lo[:2], grid.hi[:2], grid.shape[:2], periodic_dims=(), dtype=grid.dtype)
+
+    def __call__(self, s: Tensor) -> Tensor:
+        return self.plane.interpolate(self.margin, torch.as_tensor(s)[..., :2], outside=float("-inf"))
+
+
+class BackendBase:
+    """The shared half of :class:`ValueBackend`: the failure set in force and the expected one, fail-closed
+    ``update``, and the queries in terms of :meth:`_raw_value` / :meth:`_raw_gradient` of the published value.
+    Subclasses set ``grid``, ``dynamics``, ``dtype`` and implement ``compute``, ``_install`` (make an update
+    the one in force) and the two raw queries."""
+
+    grid: Grid
+    dynamics: ControlAffineDynamics
+    dtype: torch.dtype
+    _in_force: MarginQuery | None = None
+    _expected: MarginQuery | None = None
+    _values: Tensor | None = None
+    name = "value"
+
+    # --- updates -----------------------------------------------------------------------------------------
+    def compute(self, margin: Tensor) -> ValueUpdate:
+        raise NotImplementedError
+
+    def _install(self, update: ValueUpdate) -> None:
+        raise NotImplementedError
+
+    def publish(self, update: ValueUpdate) -> None:
+        """Make ``update`` the value function in force (checked: NaN/inf values are rejected)."""
+        if not torch.isfinite(update.values).all():
+            raise ValueError(f"{self.name} update produced NaN/inf values")
+        self._install(update)
+        self._values = update.values
+        self._in_force = MarginQuery(self.grid, update.margin)
+        if self._expected is not None and torch.equal(self._capped(self._expected.margin), self._in_force.margin):
+            self._expected = None
+
+    def update(self, margin: Tensor) -> UpdateReport:
+        """``compute`` then ``publish``; on any failure the previous value function stays in force."""
+        start = time.perf_counter()
+        try:
+            result = self.compute(margin)
+            self.publish(result)
+        except Exception as e:
+            log.exception("%s update failed; keeping the previous value function", self.name)
+            return UpdateReport(False, time.perf_counter() - start, error=f"{type(e).__name__}: {e}")
+        return UpdateReport(True, time.perf_counter() - start, result.iterations, result.strategy)
+
+    def expect(self, margin: Tensor | None) -> None:
+        """The failure margin ``(nx, ny)`` a pending update is computing (``None``: nothing pending)."""
+        self._expected = None if margin is None else MarginQuery(self.grid, margin)
+
+    @property
+    def pending(self) -> bool:
+        """A margin has been announced (:meth:`expect`) whose value is not published yet."""
+        return self._expected is not None
+
+    def _capped(self, margin: Tensor) -> Tensor:
+        """The margin as the published update stores it (the grid solver caps it)."""
+        return margin
+
+    # --- queries -----------------------------------------------------------------------------------------
+    @property
+    def ready(self) -> bool:
+        return self._values is not None
+
+    @property
+    def values(self) -> Tensor | None:
+        """The published value on the grid nodes ``grid.shape`` [m] (``None`` before the first publish)."""
+        return self._values
+
+    def _raw_value(self, s: Tensor) -> Tensor:
+        raise NotImplementedError
+
+    def _raw_gradient(self, s: Tensor) -> Tensor:
+        raise NotImplementedError
+
+    def _guard(self, s: Tensor, v: Tensor) -> Tensor:
+        return v if self._expected is None else torch.minimum(v, self._expected(s))
+
+    def value(self, s: Tensor) -> Tensor:
+        s = torch.as_tensor(s, dtype=self.dtype)
+        if not self.ready:
+            return torch.full(s.shape[:-1], float("-inf"), dtype=self.dtype)
+        return self._guard(s, self._raw_value(s))
+
+    def margin(self, s: Tensor) -> Tensor:
+        """``g(s)`` of the failure set in force and any expected one (their minimum) [m]."""
+        s = torch.as_tensor(s, dtype=self.dtype)
+        if self._in_force is None:
+            return torch.full(s.shape[:-1], float("-inf"), dtype=self.dtype)
+        return self._guard(s, self._in_force(s))
+
+    def gradient(self, s: Tensor) -> Tensor:
+        s = torch.as_tensor(s, dtype=self.dtype)
+        if not self.ready:
+            return torch.full(s.shape, float("nan"), dtype=self.dtype)
+        return self._raw_gradient(s)
+
+    def safe_control(self, s: Tensor) -> Tensor:
+        """The control that maximises the worst-case growth of ``V`` (``argmax_a min_d ∇V·f``)."""
+        s = torch.as_tensor(s, dtype=self.dtype)
+        return self.dynamics.optimal_control(s, self.gradient(s))
+
+    def worst_disturbance(self, s: Tensor) -> Tensor:
+        """The disturbance the value function fears most at ``s`` (for adversarial simulation)."""
+        s = torch.as_tensor(s, dtype=self.dtype)
+        return self.dynamics.optimal_disturbance(s, torch.nan_to_num(self.gradient(s)))
+
+    def unsafe_slice(self, theta: float) -> Tensor | None:
+        """``(nx, ny)`` bool: the published BRT ``{V ≤ 0}`` at the grid's heading nearest ``theta`` [rad]."""
+        if self._values is None:
+            return None
+        n = self.grid.shape[2]
+        k = int(round((float(theta) + torch.pi) / (2 * torch.pi) * n)) % n
+        return self._values[..., k] <= 0
+
+    def diagnostics(self) -> dict[str, Any]:
+        """What results.json reports about this backend (``{"backend": name}`` and backend-specific keys)."""
+        return {"backend": self.name}
+
+
+def correct_for_hold(values: Tensor, grid: Grid, dynamics, hold, level: float, band: float, margin: Tensor,
+                     init: Tensor | None = None) -> SampledDataResult:
+    """``values`` lowered to the value of the held-action game for the filter's ``hold`` (a
+    :class:`~safelang.safety.filter.HoldCheck`) and ``level``, on the nodes with ``0 < V ≤ level + band``
+    (:func:`solvers.hji.sampled.sampled_data_value`); ``margin`` is the failure margin the values are for."""
+    g = MarginQuery(grid, margin)
+    floor = float(values.min())
+    result = sampled_data_value(values, grid, dynamics.hold, hold.bang_bang_actions(), hold.dt, hold.corners,
+                                lambda s, a: hold.contact(g, hold.arc(s, a)).clamp(min=floor), hold.threshold, level,
+                                band=(0.0, level + band), init=init)
+    result.values = result.values.clamp(min=floor)
+    return result

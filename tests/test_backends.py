@@ -1,0 +1,69 @@
+"""The value backends behind one protocol: what the loop and the filter call, fail-closed publishing,
+pending constraints."""
+import math
+
+import pytest
+import torch
+
+from safelang.maps import rasterize
+from safelang.safety.backends import GridBackend, NeuralBackend, ValueBackend, ValueUpdate
+from safelang.safety.filter import SafetyFilter
+from safelang.sim.scenes import Box
+from solvers.dynamics import Unicycle3D
+from solvers.grid import Grid, signed_distance
+
+
+def test_a_pending_constraint_is_respected_before_its_value_arrives(walled_room):
+    """expect(g_new): V = min(V_old, g_new) inside the new box; a removal keeps the old constraint until the
+    removal's value is published; publishing the expected margin clears it."""
+    cfg, spec, backend, walls = walled_room
+    old = backend.result
+    filt = SafetyFilter(backend, backend.dynamics, level=0.1, dt=0.1, margin_error=0.04)
+    inside = torch.tensor([2.0, 1.5, 0.0])
+    before = filt(torch.tensor([1.5, 1.5, 0.0]), torch.tensor([1.0, 0.0]))
+    assert not before.active
+    box = Box("new", (2.0, 1.5), (0.4, 0.4), 0.1)
+    new_margin = signed_distance(rasterize(walls + [box], spec), backend.grid, robot_radius=0.18)
+    backend.expect(new_margin)
+    assert float(backend.value(inside)) < 0 and float(backend.margin(inside)) < 0
+    after = filt(torch.tensor([1.5, 1.5, 0.0]), torch.tensor([1.0, 0.0]))   # heading straight at it
+    assert after.active
+    backend.update(new_margin)
+    assert backend._expected is None and float(backend.value(inside)) < 0
+    # a removal: until its value is published the removed box is still avoided
+    backend.expect(old.margin[..., 0])
+    assert float(backend.value(inside)) < 0
+    backend.update(old.margin[..., 0])
+    assert float(backend.value(inside)) > 0.1 and backend._expected is None
+
+
+@pytest.mark.parametrize("kind", ["grid", "neural"])
+def test_both_backends_are_the_protocol_and_fail_closed(kind):
+    grid = Grid([0.05, 0.05, -math.pi], [2.95, 2.95, math.pi], (30, 30, 8))
+    occ = torch.zeros(30, 30, dtype=torch.bool)
+    occ[:, :2] = occ[:, -2:] = occ[:2] = occ[-2:] = True
+    margin = signed_distance(occ.numpy(), grid, robot_radius=0.18)
+    dyn = Unicycle3D(0.0, 0.5, 1.0, 0.1)
+    backend = GridBackend(dyn, grid) if kind == "grid" else NeuralBackend(
+        dyn, grid, dict(hidden=16, tau_max=1.0), dict(steps=40, pretrain_steps=10, batch=256),
+        dict(steps=5, seconds=None), dict(samples=64, horizon=0.5, false_safe_bound=0.5))
+    assert isinstance(backend, ValueBackend)
+    s = torch.tensor([[1.5, 1.5, 0.0], [9.0, 1.5, 0.0], [float("nan"), 1.5, 0.0]])
+    assert not backend.ready and torch.isneginf(backend.value(s)).all() and torch.isneginf(backend.margin(s)).all()
+    assert torch.isnan(backend.gradient(s)).all() and backend.unsafe_slice(0.0) is None
+    update = backend.compute(margin)
+    assert isinstance(update, ValueUpdate) and not backend.ready           # compute does not publish
+    backend.publish(update)
+    v = backend.value(s)
+    assert v[0] > 0 and torch.isneginf(v[1:]).all()                          # off the grid and NaN: unsafe
+    assert backend.safe_control(s[:1]).shape == (1, 2) and backend.worst_disturbance(s[:1]).shape == (1, 2)
+    assert backend.unsafe_slice(0.0).shape == (30, 30) and backend.unsafe_slice(0.0)[0, 0]
+    assert backend.diagnostics()["backend"] == kind
+    kept = backend.values.clone()
+    bad = backend.compute(margin)
+    bad.values = torch.full_like(bad.values, float("nan"))
+    with pytest.raises(ValueError, match="NaN"):
+        backend.publish(bad)
+    assert torch.equal(backend.values, kept)                                 # the last valid value stays
+    report = backend.update(torch.full((30, 30), float("nan")))
+    assert not report.ok and report.error and torch.equal(backend.values, kept)
