@@ -1,6 +1,6 @@
 """2D map grids of the ground plane: cell-centred rasters in state order, and the bridge to solver grids.
 
-Convention (DESIGN.md): a map is ``(W, H)`` indexed ``[ix, iy]``; ``origin`` is the world position of the
+Convention (docs/design.md): a map is ``(W, H)`` indexed ``[ix, iy]``; ``origin`` is the world position of the
 corner of cell (0, 0) and ``resolution`` is metres per cell, so cell ``(i, j)`` covers
 ``origin + resolution · ([i, i+1) × [j, j+1))`` and its centre is at ``origin + resolution · (i+½, j+½)``.
 The solver's node-based :class:`solvers.grid.Grid` built by :meth:`MapSpec.solver_grid` puts one node on

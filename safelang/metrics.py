@@ -1,4 +1,4 @@
-"""The paper's closed-loop metrics from a recorded trajectory (schema of results.json in DESIGN.md)."""
+"""The paper's closed-loop metrics from a recorded trajectory (schema of results.json in docs/design.md)."""
 from __future__ import annotations
 
 import numpy as np

@@ -104,18 +104,16 @@ def test_closest_mode_takes_the_certified_action_nearest_the_nominal(walled_room
     kw = dict(level=0.1, dt=0.1, margin_error=0.04, candidates=11)
     closest = SafetyFilter(backend, backend.dynamics, mode="closest", **kw)
     switch = SafetyFilter(backend, backend.dynamics, mode="switch", **kw)
-    s, nominal = torch.tensor([3.45, 1.5, 0.3]), torch.tensor([1.0, 0.0])          # fast at the east wall
+    s, nominal = torch.tensor([3.3, 1.5, 0.3]), torch.tensor([1.0, 0.0])           # fast, 0.4 m from the east wall
     near, best = closest(s, nominal), switch(s, nominal)
     assert near.active and best.active and not torch.equal(near.action, best.action)
-    arcs = closest.check.arc(s.expand(len(closest._lattice), 3), closest._lattice)
-    safe_hold = closest.check.contact(backend.margin, arcs) > closest.threshold
-    successor = closest.check.successor(backend.value, arcs)
-    ok = safe_hold & (successor > closest.level + closest.reserve)
-    assert ok.any()
-    distance = (closest._lattice - nominal).norm(dim=-1)
-    assert float((near.action - nominal).norm()) <= float(distance[ok].min()) + 1e-6
-    assert float((best.action - nominal).norm()) > float((near.action - nominal).norm())
+    contact, successor = closest.certify(s[None], closest._lattice[None])
+    ok = (contact[0] > closest.threshold) & (successor[0] > closest.level + closest.reserve)
+    assert ok.any() and not ok.all()
+    span = backend.dynamics.control_hi - backend.dynamics.control_lo
+    gap = lambda a: (((a - nominal) / span) ** 2).sum(-1)          # the filter's distance, per unit of range
+    assert float(gap(near.action)) <= float(gap(closest._lattice)[ok].min()) + 1e-6
+    assert float(gap(best.action)) > float(gap(near.action))
     # the replacement is itself certified: contact-free and above the level at its successor
-    arc = closest.check.arc(s[None], near.action[None])
-    assert float(closest.check.contact(backend.margin, arc)) > closest.threshold
-    assert float(closest.check.successor(backend.value, arc)) > closest.level
+    contact, successor = closest.certify(s[None], near.action[None, None])
+    assert float(contact) > closest.threshold and float(successor) > closest.level

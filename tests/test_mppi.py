@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from solvers.costs import (ControlEffort, CostSum, GoalDistance, MapCollision, TerminalGoal, bilinear_lookup,
-                           build_cost)
+from solvers.costs import (ControlEffort, CostSum, GoalDistance, MapCollision, PlanContext, TerminalGoal,
+                           bilinear_lookup, build_cost, cost_map)
 from solvers.dynamics import Unicycle3D
 from solvers.mppi import MPPI, savgol_coefficients
 
@@ -52,6 +52,29 @@ def test_goes_around_a_wall_without_entering_it():
     assert float(occupied.max()) < 0.5, "entered the obstacle"
     assert float((states[:, :2] - torch.tensor(goal)).norm(dim=-1).min()) < 0.3, "did not get around"
     assert ((actions >= planner.u_min) & (actions <= planner.u_max)).all()
+
+
+def test_goal_and_map_come_with_each_call_and_nothing_is_mutated():
+    """One planner, its terms without goal or map: the context of each call decides where it drives and
+    what it avoids; the same context gives the same command as terms built with that goal and map."""
+    occ = wall_map()
+    cost = build_cost({"goal": {"weight": 1.0}, "collision": {"weight": 1e4}})
+    make = lambda c: MPPI(DYN, c, num_samples=512, horizon=20, noise_sigma=(0.5, 1.0), seed=3)
+    planner = make(cost)
+    s = torch.tensor([4.0, 4.0, 0.0])
+    free = cost_map(np.zeros_like(occ))
+    first = {g: make(cost).command(s, PlanContext(goal=g, occupancy=free, origin=ORIGIN, resolution=RES))
+             for g in ((7.0, 4.0), (1.0, 4.0), (4.0, 7.0), (4.0, 1.0))}
+    assert first[(7.0, 4.0)][0] > 2 * first[(1.0, 4.0)][0]          # ahead: fast; behind: slow, turning first
+    assert first[(4.0, 7.0)][1] > 0.05 > -0.05 > first[(4.0, 1.0)][1]   # left goal turns left, right goal right
+    walled = PlanContext(goal=(6.0, 4.0), occupancy=cost_map(occ), origin=ORIGIN, resolution=RES)
+    fixed = build_cost({"goal": {"weight": 1.0}, "collision": {"weight": 1e4}}, goal=(6.0, 4.0), occupancy=occ,
+                       origin=ORIGIN, resolution=RES)
+    start = torch.tensor([2.0, 4.0, 0.0])
+    assert torch.equal(planner.command(start, walled), make(fixed).command(start))
+    assert all(getattr(t, "goal", None) is None and getattr(t, "occupancy", None) is None for t in cost.terms)
+    with pytest.raises(ValueError, match="PlanContext"):
+        make(cost).command(start)                                   # no goal anywhere: a clear error
 
 
 def test_batched_call_equals_single_robot_calls_with_the_same_seeds():

@@ -1,4 +1,4 @@
-"""Adversarial closed-loop rollouts of a safety filter, judged against the exact geometry (DESIGN.md,
+"""Adversarial closed-loop rollouts of a safety filter, judged against the exact geometry (docs/design.md,
 "Safety contract"): the filter acts at its own control period with a zero-order hold, the robot moves on the
 exact unicycle arc under an admissible disturbance, and contact is the robot's disc overlapping a footprint.
 
