@@ -6,7 +6,8 @@ Unicycle v∈[0.1, 1], |ω| ≤ 1, d_max = 0.1; 8 × 8 m room with walls and two
 for both tools; both stop when max|ΔV| < 1e-3 on the band |V| < 0.2 between 0.5 s chunks with no sign flip.
 Timed, median of ``--repeats`` after one warm-up (JIT / torch.compile time reported separately):
 cold solve; warm start after adding a 1 × 1 m box (hj_reachability and ours from min(V_old, g_new) over
-the whole grid); our local update. Variants of ours: ``eager``, ``compiled`` (torch.compile'd step) and
+the whole grid); our local update; the removal of the box again (a lifted constraint: the failure set
+shrinks, so the update is a cold re-solve — exact by construction — checked against the first cold solve). Variants of ours: ``eager``, ``compiled`` (torch.compile'd step) and
 ``compiled+cap`` (also margin_cap = 0.5 m, exact below the cap). Prints a table, writes JSON.
 """
 from __future__ import annotations
@@ -76,13 +77,17 @@ def bench_grid(shape, repeats, variants, with_anchor):
         warm_s, warm = median_time(lambda: (r := warm_solver.solve(g_new, init=cold), r.seconds), repeats)
         local_s, local = median_time(lambda: (r := solver.solve(g_new, init=cold), r.seconds), repeats)
         new_cold = solver.solve(g_new)
+        removal_s, removal = median_time(lambda: (r := solver.solve(g_old, init=local), r.seconds), repeats)
         entry = {"first_call_s": first_call_s, "cold_s": cold_s, "cold_iterations": cold.iterations,
                  "cold_tau": cold.tau, "cold_converged": cold.converged, "warm_s": warm_s,
                  "warm_iterations": warm.iterations, "local_s": local_s, "local_iterations": local.iterations,
                  "local_window": local.window,
                  "local_window_fraction": float(np.prod([b - a for a, b in local.window]) / np.prod(shape)),
                  "local_vs_cold_sign_agreement": sign_agreement(local.values, new_cold.values),
-                 "warm_vs_cold_sign_agreement": sign_agreement(warm.values, new_cold.values)}
+                 "warm_vs_cold_sign_agreement": sign_agreement(warm.values, new_cold.values),
+                 "removal_s": removal_s, "removal_strategy": removal.strategy,
+                 "removal_vs_cold_sign_agreement": sign_agreement(removal.values, cold.values),
+                 "removal_vs_cold_max_abs": float((removal.values - cold.values).abs().max())}
         if with_anchor:
             entry["sign_agreement_vs_hj_cold"] = sign_agreement(cold.values, hv_old)
             entry["sign_agreement_vs_hj_after_box"] = sign_agreement(local.values, hv_new_cold)
@@ -94,14 +99,14 @@ def bench_grid(shape, repeats, variants, with_anchor):
 
 def print_table(rows):
     head = ("grid", "tool", "compile/1st s", "cold s", "warm s", "local s", "cold ×hj", "local ×hj warm",
-            "sign vs hj", "local win %")
+            "sign vs hj", "local win %", "removal s", "removal vs cold sign")
     print(" | ".join(head))
     print(" | ".join("---" for _ in head))
     for row in rows:
         hj = row.get("hj_reachability")
         if hj:
             print(f"{row['grid']} | hj_reachability | {hj['compile_s']:.1f} | {hj['cold_s']:.2f} | {hj['warm_s']:.2f}"
-                  f" | – | 1.0 | – | – | –")
+                  f" | – | 1.0 | – | – | – | – | –")
         for name in VARIANTS:
             e = row.get(name)
             if not e:
@@ -110,7 +115,8 @@ def print_table(rows):
             local_x = f"{e['local_speedup_vs_hj_warm']:.1f}" if hj else "–"
             sign = f"{100 * e['sign_agreement_vs_hj_cold']:.3f} %" if hj else "–"
             print(f"{row['grid']} | ours {name} | {e['first_call_s']:.1f} | {e['cold_s']:.2f} | {e['warm_s']:.2f} | "
-                  f"{e['local_s']:.3f} | {cold_x} | {local_x} | {sign} | {100 * e['local_window_fraction']:.0f}")
+                  f"{e['local_s']:.3f} | {cold_x} | {local_x} | {sign} | {100 * e['local_window_fraction']:.0f} | "
+                  f"{e['removal_s']:.2f} ({e['removal_strategy']}) | {100 * e['removal_vs_cold_sign_agreement']:.3f} %")
 
 
 def main(argv=None):

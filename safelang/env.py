@@ -82,7 +82,7 @@ class Env(Protocol):
         """``(W, H)`` bool on :attr:`spec`: the physical map known before the run (all ``False`` if none)."""
     def ground_truth(self) -> GroundTruth | None:
         """F* on :attr:`spec` when the environment knows it (for IoU and the plot), else ``None``."""
-    def contact(self, pose) -> tuple[bool, bool] | None:
-        """``(physical, semantic)``: the robot's disc at ``pose`` overlaps a physical obstacle / a semantic
-        constraint of F*, by exact geometry; ``None`` where the environment knows no ground truth."""
+    def footprints(self) -> tuple[Sequence, Sequence] | None:
+        """The exact ground-truth geometry ``(physical, semantic)``: footprints with ``distance(xy)``,
+        ``label`` and ``name`` (:class:`~safelang.sim.scenes.Box`); ``None`` where the environment knows none."""
     def close(self) -> None: ...

@@ -1,7 +1,53 @@
 """The paper's closed-loop metrics from a recorded trajectory (schema of results.json in docs/design.md)."""
 from __future__ import annotations
 
+from typing import Sequence
+
 import numpy as np
+
+from safelang.perception.language import Constraint, refers_to
+
+
+class GroundTruthCheck:
+    """F*(t) against the exact footprints: the ``physical`` ones always; a ``semantic`` footprint while a
+    language constraint that names it (:func:`~safelang.perception.language.refers_to` on its label or name)
+    is in force, grown by that constraint's distance — and always when no command names it (the scene's
+    constraint, as the paper scores it). A robot that crosses the rug after it was lifted still abides.
+
+    :meth:`check` also tracks, per constraint, the smallest clearance [m] of the robot's disc to the
+    footprints it names while it is in force (``min_clearance``)."""
+
+    def __init__(self, physical: Sequence, semantic: Sequence, radius: float) -> None:
+        self.physical, self.semantic, self.radius = list(physical), list(semantic), float(radius)
+        self.min_clearance: dict[int, float] = {}      # constraint index -> smallest clearance [m]
+        self._named: dict[str, list[int]] = {}
+
+    def named(self, query: str) -> list[int]:
+        """Indices of the semantic footprints the constraint ``query`` names."""
+        if query not in self._named:
+            self._named[query] = [k for k, b in enumerate(self.semantic)
+                                  if refers_to(query, b.label) or refers_to(query, b.name.replace("_", " "))]
+        return self._named[query]
+
+    def check(self, pose, t: float, constraints: Sequence[Constraint]) -> tuple[bool, bool]:
+        """``(in_collision, in_semantic)`` for the disc at ``pose`` at time ``t`` [s] under ``constraints``
+        (all given so far); a non-finite pose is in both."""
+        xy = np.asarray(pose, dtype=np.float64)[:2]
+        if not np.isfinite(xy).all():
+            return True, True
+        collided = any(float(b.distance(xy)) < self.radius for b in self.physical)
+        distance = [float(b.distance(xy)) for b in self.semantic]
+        named = [self.named(c.query) for c in constraints]
+        ever = set().union(*named)
+        keep = {k: 0.0 for k in range(len(self.semantic)) if k not in ever}    # named by no command: always
+        for i, (c, names) in enumerate(zip(constraints, named)):
+            if not c.in_force(t) or not names:
+                continue
+            for k in names:
+                keep[k] = max(keep.get(k, 0.0), c.distance_m)
+            clearance = min(distance[k] for k in names) - self.radius
+            self.min_clearance[i] = min(self.min_clearance.get(i, float("inf")), clearance)
+        return collided, any(distance[k] < self.radius + d for k, d in keep.items())
 
 
 def summarize(rows: list[dict], goal, reached: bool, time_to_goal: float | None, uses_filter: bool) -> dict:

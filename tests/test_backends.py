@@ -67,3 +67,20 @@ def test_both_backends_are_the_protocol_and_fail_closed(kind):
     assert torch.equal(backend.values, kept)                                 # the last valid value stays
     report = backend.update(torch.full((30, 30), float("nan")))
     assert not report.ok and report.error and torch.equal(backend.values, kept)
+
+
+def test_a_removal_update_is_the_cold_solve_of_the_smaller_set(walled_room):
+    """A lifted constraint shrinks the failure set: the update re-solves cold (a warm start from the larger
+    set's value would stay too conservative), so it equals a fresh backend's solve of the smaller set."""
+    cfg, spec, backend, walls = walled_room
+    from safelang import experiments as ex
+
+    small = signed_distance(rasterize(walls, spec), backend.grid, robot_radius=0.18)
+    large = signed_distance(rasterize(walls + [Box("rug", (2.0, 1.5), (0.6, 0.6), 0.01)], spec), backend.grid,
+                            robot_radius=0.18)
+    assert backend.update(large).strategy == "local"
+    report = backend.update(small)
+    fresh = ex.make_backend(cfg, spec)
+    fresh.update(small)
+    assert report.ok and report.strategy == "cold"
+    assert torch.equal(backend.values, fresh.values)

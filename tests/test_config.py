@@ -131,7 +131,7 @@ def test_one_robot_radius_reaches_the_simulator_planner_backend_and_filter():
     wall = env.scene.walls[0]                       # the south wall's inner face at y = 0.1
     x = wall.center[0]
     assert env.in_collision((x, 0.1 + 0.25, 0.0)) and not ex.make_env(compose()).in_collision((x, 0.1 + 0.25, 0.0))
-    assert env.contact((x, 0.1 + 0.25, 0.0))[0]
+    assert env._overlaps(env.footprints()[0], (x, 0.1 + 0.25, 0.0))
     context = ex.plan_context(env.goal, env.floor_plan(), env.spec, ex.robot_radius(cfg))
     thin = ex.plan_context(env.goal, env.floor_plan(), env.spec, ROBOT_RADIUS)
     assert float(context.occupancy.sum()) > float(thin.occupancy.sum())

@@ -108,3 +108,30 @@ def test_neural_backend_starts_from_a_checkpoint(tmp_path):
     resumed = make(checkpoint=str(tmp_path / "v.pt"))
     report = resumed.update(margin)
     assert report.ok and report.iterations == 7                     # fine-tuned, not trained from scratch
+
+
+def test_pretrain_cli_writes_a_checkpoint_the_backend_starts_from(tmp_path):
+    import subprocess
+    import sys
+
+    from safelang.config import compose
+    from safelang import experiments as ex
+
+    out = tmp_path / "pretrain"
+    args = ["brt=neural", "config=sim_hallway", "brt.training.steps=12", "brt.training.pretrain_steps=4",
+            "brt.training.batch=256", "brt.network.hidden=16", f"hydra.run.dir={out}"]
+    proc = subprocess.run([sys.executable, "-m", "safelang.pretrain", *args], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "trained 12 steps" in proc.stdout and (out / "neural_value.pt").is_file()
+    assert any(p.name.startswith("events.out.tfevents") for p in out.iterdir())
+    cfg = compose("brt=neural", "config=sim_hallway", "brt.network.hidden=16", f"brt.checkpoint={out / 'neural_value.pt'}")
+    env = ex.make_env(cfg)
+    backend = ex.make_backend(cfg, env.spec)
+    env.close()
+    assert backend.pretrained
+    assert all(torch.equal(a, b) for a, b in zip(backend.model.state_dict().values(),
+                                                 torch.load(out / "neural_value.pt").values()))
+    grid = subprocess.run([sys.executable, "-m", "safelang.pretrain", "brt=grid", f"hydra.run.dir={tmp_path / 'g'}"],
+                          capture_output=True, text=True, timeout=120)
+    assert grid.returncode == 2 and "error: brt=neural is needed" in grid.stderr

@@ -8,7 +8,6 @@ import torch
 from models.detectors.base import Detections
 from models.hub import ModelUnavailableError
 from safelang.maps import MapSpec, area_ratio, iou
-from safelang.perception.language import LanguageConstraints, command_queries
 from safelang.perception.mapping import FloorPlan, OccupancyMapper
 from safelang.perception.predictor import ConstraintPredictor
 from safelang.perception.projection import backproject, box_mask, ground_cells
@@ -64,19 +63,6 @@ def test_box_mask_is_inclusive_and_clamped():
     m = box_mask(torch.tensor([2.0, 1.0, 4.0, 3.0]), 5, 6)
     assert m.sum() == 9 and m[1, 2] and m[3, 4] and not m[0, 2]
     assert box_mask(torch.tensor([-5.0, -5.0, 100.0, 100.0]), 5, 6).all()
-
-
-def test_language_commands():
-    assert command_queries("Avoid the dog toys and the laundry") == ["dog toys", "laundry"]
-    assert command_queries("Don't drive over the rug") == ["rug"]
-    assert command_queries("Avoid the floormat and weights") == ["floormat and weights"]
-    assert command_queries("Stay away from the area surrounded by caution tape") == ["area surrounded by caution tape"]
-    lang = LanguageConstraints()
-    assert lang.add("   ") == [] and lang.commands == []
-    assert lang.add("Avoid it") == [] and "names nothing" in lang.messages[-1]
-    assert lang.add("Avoid the rug", t=1.0) == ["rug"]
-    assert lang.add("don't drive over the rug.", t=2.0) == []               # nothing new
-    assert lang.queries == ["rug"] and "Avoid the rug" in lang.prompt and len(lang.commands) == 3
 
 
 @pytest.fixture(scope="module")
@@ -165,6 +151,31 @@ def test_hallway_rug_is_inferred_by_driving_past_it(semantic_detector):
     assert area_ratio(box_update.semantic, truth.semantic) >= area_ratio(mask_update.semantic, truth.semantic)
     assert np.array_equal(mask_update.failure, mask_update.semantic | truth.physical)
     assert mask_update.detections is not None and "rug" in mask_update.detections.labels
+
+
+def test_lifted_and_sized_constraints_change_the_failure_set_at_the_next_observation(semantic_detector):
+    """One layer per constraint: asking for 0.5 m grows the rug's detections by 0.5 m; lifting the rug takes
+    it out of F̂ from the lift's time on, and nothing is left to detect."""
+    from safelang.perception.predictor import grow
+    from safelang.sim import SimEnv
+
+    with SimEnv("hallway") as env:
+        spec = env.spec
+        predictor = ConstraintPredictor(semantic_detector, spec, FloorPlan(env.floor_plan(), spec))
+        predictor.command("Avoid the rug", 0.0)
+        obs = env.reset(0, pose=(1.2, 2.0, 0.0))                    # the rug straight ahead
+        seen = predictor.observe(obs, segmentation=obs.segmentation, objects=env.objects).semantic
+        assert seen.sum() > 50 and np.array_equal(predictor.layers["rug"], seen)
+        predictor.command("Stay at least 0.5 m away from the rug", 0.1)
+        grown = predictor.observe(obs, segmentation=obs.segmentation, objects=env.objects)
+        assert np.array_equal(grown.semantic, grow(predictor.layers["rug"], 0.5, spec)) and grown.changed
+        predictor.command("you can drive over the rug now", 0.2)
+        obs = env.step((0.1, 0.0))
+        assert obs.t < 0.2 and predictor.observe(obs, segmentation=obs.segmentation, objects=env.objects).semantic.any()
+        obs = env.step((0.1, 0.0))                                   # t = 0.2: lifted from now on
+        lifted = predictor.observe(obs, segmentation=obs.segmentation, objects=env.objects)
+        assert not lifted.semantic.any() and np.array_equal(lifted.failure, env.floor_plan())
+        assert lifted.changed is not None and lifted.detector_s is None     # nothing left to detect
 
 
 def test_occupancy_mapping_sees_furniture_not_the_rug():

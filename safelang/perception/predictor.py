@@ -1,11 +1,16 @@
 """The constraint predictor of the paper, Eq. (2)–(4): F̂ᵗ⁺¹ = F̂ᵗ ∪ proj(φ(oᵗ, ℓ⁰ᵗ)), plus the mapped
-physical layer. Works on plain arrays (RGB, depth, intrinsics, camera pose), so it runs on a robot too."""
+physical layer. Works on plain arrays (RGB, depth, intrinsics, camera pose), so it runs on a robot too.
+
+Each language constraint keeps its own layer (the cells its detections projected to, accumulated); the
+semantic part of F̂ is the union of the layers of the constraints in force, each grown by its distance
+(:func:`grow`). A lifted or expired constraint leaves F̂ at the next observation."""
 from __future__ import annotations
 
 import logging
 import time
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 from torch import Tensor
 
@@ -30,6 +35,18 @@ class PredictorUpdate:
     changed: tuple[int, int, int, int] | None
     detections: Detections | None
     detector_s: float | None
+
+
+def grow(cells: np.ndarray, distance: float, spec: MapSpec) -> np.ndarray:
+    """``(W, H)`` bool: every cell whose square comes within ``distance`` [m] of a square of ``cells`` —
+    conservative, so each point within ``distance`` of the covered area lies in a marked cell."""
+    if distance <= 0 or not cells.any():
+        return cells.copy()
+    k = int(np.ceil(distance / spec.resolution)) + 1
+    di, dj = np.mgrid[-k:k + 1, -k:k + 1]
+    gap = np.hypot(np.maximum(np.abs(di) - 1, 0), np.maximum(np.abs(dj) - 1, 0)) * spec.resolution
+    kernel = (gap <= distance + 1e-9).astype(np.uint8)
+    return cv2.dilate(cells.astype(np.uint8), kernel).astype(bool)
 
 
 def changed_box(before: np.ndarray, after: np.ndarray) -> tuple[int, int, int, int] | None:
@@ -64,6 +81,7 @@ class ConstraintPredictor:
         self.detector, self.spec, self.physical_source = detector, spec, physical
         self.region, self.tau_dist, self.floor_band = region, float(tau_dist), floor_band
         self.language = LanguageConstraints()
+        self.layers: dict[str, np.ndarray] = {}          # query -> the cells its detections covered
         self.semantic = np.zeros(spec.shape, dtype=bool)
         self.failure = self.physical_source.occupied.copy()
 
@@ -77,23 +95,34 @@ class ConstraintPredictor:
         A detector failure is logged and leaves the semantic layer as it was."""
         self.physical_source.update(obs)
         detections, seconds = None, None
-        if self.detector is not None and self.language.queries and obs.rgb is not None:
+        active = self.language.in_force(float(obs.t))
+        queries = [c.query for c in active]
+        if self.detector is not None and queries and obs.rgb is not None:
             start = time.perf_counter()
             try:
-                detections = self.detector.detect(obs.rgb, self.language.queries, **detector_extra)
-                self.semantic |= self.project(detections, obs)
+                detections = self.detector.detect(obs.rgb, queries, **detector_extra)
+                for k, query in enumerate(queries):
+                    cells = self.project(detections, obs, detections.query_index == k)
+                    self.layers[query] = self.layers.get(query, np.zeros(self.spec.shape, bool)) | cells
             except Exception:
                 log.exception("detector failed; keeping the previous semantic layer")
             seconds = time.perf_counter() - start
+        self.semantic = np.zeros(self.spec.shape, dtype=bool)
+        for c in active:
+            if c.query in self.layers:
+                self.semantic |= grow(self.layers[c.query], c.distance_m, self.spec)
         before, self.failure = self.failure, self.physical_source.occupied | self.semantic
         return PredictorUpdate(self.failure, self.semantic.copy(), self.physical_source.occupied,
                                changed_box(before, self.failure), detections, seconds)
 
-    def project(self, detections: Detections, obs) -> np.ndarray:
-        """``(W, H)`` bool: the ground cells under the detections' regions."""
+    def project(self, detections: Detections, obs, which=None) -> np.ndarray:
+        """``(W, H)`` bool: the ground cells under the regions of the detections (those ``which`` selects,
+        a ``(N,)`` bool, or all)."""
         h, w = obs.depth.shape
         region = np.zeros((h, w), dtype=bool)
         for k in range(len(detections)):
+            if which is not None and not bool(which[k]):
+                continue
             if self.region == "mask" and detections.masks is not None:
                 region |= detections.masks[k].numpy()
             else:

@@ -15,7 +15,7 @@ import torch
 
 from safelang import experiments as ex
 from safelang.maps import area_ratio, iou
-from safelang.metrics import summarize
+from safelang.metrics import GroundTruthCheck, summarize
 from safelang.runtime.workers import Worker
 from safelang.env import Env
 from safelang.telemetry import RunWriter, detections_image, map_image, plot_run
@@ -44,6 +44,8 @@ class Episode:
         self.spec = self.env.spec
         self.truth = self.env.ground_truth()
         self.radius = ex.robot_radius(cfg)
+        footprints = self.env.footprints()
+        self.truth_check = None if footprints is None else GroundTruthCheck(*footprints, self.radius)
         self.predictor = ex.make_predictor(cfg, self.env, self.method)
         self.failure = self.predictor.failure.copy()                       # the latest *completed* F̂
         # the nominal planner avoids the inferred failure set or the mapped obstacles only (method.planner_map);
@@ -233,8 +235,8 @@ class Episode:
                            "w": float(action[1]), "V": value, "filter_active": active,
                            "plan_time_s": end - start, "filter_time_s": end - filter_start,
                            "speed": float(action[0]), "value_staleness_s": self.staleness(t)}
-                    contact = env.contact(env.pose)
-                    row["in_collision"], row["in_semantic"] = (None, None) if contact is None else contact
+                    row["in_collision"], row["in_semantic"] = (None, None) if self.truth_check is None else \
+                        self.truth_check.check(env.pose, t, self.predictor.language.constraints)
                     self.max_staleness = max(self.max_staleness, row["value_staleness_s"])
                     rows.append(row)
                     writer.step(step, row)
@@ -284,6 +286,9 @@ class Episode:
                                          "area_m2": float(self.failure.sum() * self.spec.resolution ** 2),
                                          "file": "failure_set.npy"},
                     "value_backend": None if self.backend is None else self.backend.diagnostics(),
+                    "constraints": [{**c.as_dict(), "min_clearance_m": None if self.truth_check is None
+                                     else self.truth_check.min_clearance.get(i)}
+                                    for i, c in enumerate(self.predictor.language.constraints)],
                     "errors": self.log["errors"]})
         return out
 

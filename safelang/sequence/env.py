@@ -123,9 +123,10 @@ class SequenceEnv:
             depth = self._image(depth_file, cv2.IMREAD_UNCHANGED).astype(np.float32) / self.depth_scale
             if seg_file is not None:
                 seg = self._image(seg_file, cv2.IMREAD_UNCHANGED).astype(np.int64) - 1
-        contact = self.contact(self.pose)
+        xy = self.pose[:2]
+        hit = self._footprints is not None and any(float(b.distance(xy)) < self.radius for b in self._footprints[0])
         return Observation(rgb=rgb, depth=depth, segmentation=seg, pose=self.pose.copy(), intrinsics=self.intrinsics,
-                           world_from_camera=camera, t=self.t, in_collision=bool(contact and contact[0]))
+                           world_from_camera=camera, t=self.t, in_collision=hit)
 
     def _camera_at(self, stamp: float) -> np.ndarray:
         return self._cameras[int(np.argmin(np.abs(self._gt_t - stamp)))]
@@ -145,11 +146,9 @@ class SequenceEnv:
         physical, semantic = (rasterize(f, self.spec) for f in self._footprints)
         return GroundTruth(self.spec, physical, semantic, physical | semantic)
 
-    def contact(self, pose) -> tuple[bool, bool] | None:
-        if self._footprints is None:
-            return None
-        xy = np.asarray(pose, dtype=np.float64)[:2]
-        return tuple(any(float(b.distance(xy)) < self.radius for b in boxes) for boxes in self._footprints)
+    def footprints(self):
+        """``(physical, semantic)`` footprints from ``sequence.yaml``'s ``ground_truth``, or ``None``."""
+        return self._footprints
 
     def close(self) -> None:
         """Nothing held open."""

@@ -163,9 +163,9 @@ class SimEnv:
         overlaps a physical obstacle."""
         return self._overlaps(self.scene.physical, pose, radius)
 
-    def contact(self, pose) -> tuple[bool, bool]:
-        """``(physical, semantic)``: the robot's disc at ``pose`` overlaps an obstacle / a semantic object."""
-        return self._overlaps(self.scene.physical, pose), self._overlaps(self.scene.semantic, pose)
+    def footprints(self):
+        """``(physical, semantic)`` footprints of the scene (exact geometry)."""
+        return self.scene.physical, self.scene.semantic
 
     def _overlaps(self, boxes, pose, radius: float | None = None) -> bool:
         xy = np.asarray(pose, dtype=np.float64)[:2]
