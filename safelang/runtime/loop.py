@@ -14,10 +14,10 @@ import numpy as np
 import torch
 
 from safelang import experiments as ex
+from safelang.env import Env
 from safelang.maps import area_ratio, iou
 from safelang.metrics import GroundTruthCheck, summarize
 from safelang.runtime.workers import Worker
-from safelang.env import Env
 from safelang.telemetry import RunWriter, detections_image, map_image, plot_run
 
 log = logging.getLogger(__name__)

@@ -10,7 +10,7 @@ import numpy as np
 import yaml
 
 from safelang.env import GroundTruth, Observation
-from safelang.maps import MapSpec, rasterize
+from safelang.maps import rasterize
 from safelang.sequence.tum import (TUM_DEPTH_SCALE, associate, map_spec, matrix_from_pose, read_floor_plan,
                                    read_list)
 from safelang.sim.robot import ROBOT_RADIUS
