@@ -94,28 +94,50 @@ def map_image(spec, layers: list[tuple[np.ndarray, tuple[int, int, int]]], pixel
 
 
 def plot_run(path: Path, spec, truth_physical, truth_semantic, inferred, brt_slice, trajectory: np.ndarray,
-             active: np.ndarray, goal, title: str, pixels_per_cell: int = 6) -> None:
+             active: np.ndarray, goal, title: str) -> None:
     """plot.png: ground truth (physical grey, semantic pink; ``None`` where unknown), the inferred failure set
     F̂ (red outline, its cells off the known obstacles filled light red), the BRT slice at the final heading
-    (blue), the trajectory (green; orange where the filter acted)."""
-    truth_physical = np.zeros(spec.shape, bool) if truth_physical is None else truth_physical
-    truth_semantic = np.zeros(spec.shape, bool) if truth_semantic is None else truth_semantic
-    layers = [(truth_semantic, (200, 170, 250)), (inferred & ~truth_physical, (150, 150, 245)),
-              (truth_physical, (90, 90, 90))]
-    if brt_slice is not None:
-        layers.insert(0, (brt_slice & ~truth_physical, (240, 200, 160)))
-    img = map_image(spec, layers, pixels_per_cell)
-    edges = cv2.morphologyEx(np.flipud(inferred.T).astype(np.uint8), cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8))
-    edges = cv2.resize(edges, None, fx=pixels_per_cell, fy=pixels_per_cell, interpolation=cv2.INTER_NEAREST) > 0
-    img[edges] = (40, 40, 220)
-    x0, _, _, y1 = spec.extent
-    ppm = pixels_per_cell / spec.resolution
-    px = lambda x, y: (int(round((x - x0) * ppm)), int(round((y1 - y) * ppm)))
-    for k in range(1, len(trajectory)):
-        colour = (0, 140, 255) if active[k] else (0, 160, 0)
-        cv2.line(img, px(*trajectory[k - 1, :2]), px(*trajectory[k, :2]), colour, 2, cv2.LINE_AA)
-    if len(trajectory):
-        cv2.circle(img, px(*trajectory[0, :2]), 5, (0, 120, 0), -1)
-    cv2.drawMarker(img, px(*goal), (200, 80, 0), cv2.MARKER_STAR, 16, 2)
-    cv2.putText(img, title, (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
-    cv2.imwrite(str(path), img)
+    (blue), the trajectory (green; orange where the filter acted), start and goal; axes in metres, a 1 m
+    scale bar and a legend. ``title`` carries the run's key metrics."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    empty = np.zeros(spec.shape, bool)
+    physical = empty if truth_physical is None else truth_physical
+    layers = [(brt_slice if brt_slice is not None else empty) & ~physical, truth_semantic if truth_semantic is not None
+              else empty, inferred & ~physical, physical]
+    colours = [(0.63, 0.78, 0.94), (0.98, 0.67, 0.78), (0.96, 0.59, 0.59), (0.35, 0.35, 0.35)]
+    rgb = np.ones((*spec.shape, 3))
+    for mask, colour in zip(layers, colours):
+        rgb[mask] = colour
+    x0, x1, y0, y1 = spec.extent
+    fig, ax = plt.subplots(figsize=(max(4.0, 0.9 * (x1 - x0)), max(3.0, 0.9 * (y1 - y0)) + 0.8), dpi=100)
+    ax.imshow(np.transpose(rgb, (1, 0, 2)), origin="lower", extent=(x0, x1, y0, y1), interpolation="nearest")
+    ax.contour(np.linspace(x0, x1, spec.shape[0]), np.linspace(y0, y1, spec.shape[1]), inferred.T.astype(float),
+               levels=[0.5], colors=[(0.85, 0.1, 0.1)], linewidths=1.2)
+    traj = np.asarray(trajectory, dtype=float).reshape(-1, 2)
+    for k in range(1, len(traj)):
+        ax.plot(traj[k - 1:k + 1, 0], traj[k - 1:k + 1, 1], color="darkorange" if active[k] else "green", lw=2)
+    if len(traj):
+        ax.plot(*traj[0], "o", color="darkgreen", ms=7)
+    ax.plot(*goal, "*", color="navy", ms=14)
+    bar_y = y0 + 0.25
+    ax.plot([x1 - 1.3, x1 - 0.3], [bar_y, bar_y], color="black", lw=3)
+    ax.text(x1 - 0.8, bar_y + 0.1, "1 m", ha="center", va="bottom", fontsize=8)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(title, fontsize=9)
+    handles = [Patch(color=colours[3], label="physical F*"), Patch(color=colours[1], label="semantic F*"),
+               Patch(facecolor=colours[2], edgecolor=(0.85, 0.1, 0.1), label="inferred F̂"),
+               Patch(color=colours[0], label="BRT slice (final θ)"), Line2D([], [], color="green", lw=2, label="trajectory"),
+               Line2D([], [], color="darkorange", lw=2, label="filter active"),
+               Line2D([], [], marker="o", color="darkgreen", ls="", label="start"),
+               Line2D([], [], marker="*", color="navy", ls="", ms=10, label="goal")]
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=4, fontsize=7, frameon=False)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

@@ -173,9 +173,12 @@ def test_a_lifted_rug_is_crossed_and_the_goal_reached_sooner(hallway_safe_lang, 
 
 
 def test_a_distance_constraint_keeps_its_clearance(tmp_path):
-    cfg = compose("config=sim_home_gym", "method=safe_lang")
+    """The robot's disc stays 1 m from the weights all episode. (It cannot also reach the home gym's goal:
+    the goal lies 1.01 m from the weights' footprint, so every point within the 0.3 m goal tolerance that
+    keeps 1 m is closer to the boundary than the filter's level plus the raster's conservative cell.)"""
+    cfg = compose("config=sim_home_gym", "method=safe_lang", "sim.max_time=20")
     cfg["commands"] = [{"t": 0.0, "text": "Stay at least 1 m away from the weights"}]
     results = run(cfg, tmp_path)
     [weights] = results["constraints"]
-    assert weights["distance_m"] == 1.0 and weights["min_clearance_m"] >= 1.0
-    assert results["reached_goal"] and results["abides"]
+    assert weights["query"] == "weights" and weights["distance_m"] == 1.0
+    assert 1.0 <= weights["min_clearance_m"] < 2.0 and not results["collided"]

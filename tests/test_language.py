@@ -123,9 +123,9 @@ def test_ground_truth_follows_what_is_in_force():
     on_rug, near_mat = (3.0, 2.0, 0.0), (6.0, 3.1, 0.0)               # the mat's edge is 0.6 m away
     rug_c = Constraint("rug", 0.0, removed_t=4.0)
     mat_c = Constraint("mat", 0.0, distance_m=0.5)
-    assert check.check(on_rug, 1.0, [rug_c, mat_c]) == (False, True)
-    assert check.check(on_rug, 5.0, [rug_c, mat_c]) == (False, False)          # lifted: crossing abides
-    assert check.check(near_mat, 5.0, [rug_c, mat_c]) == (False, True)         # inside the mat's 0.5 m
-    assert check.check(near_mat, 5.0, [rug_c]) == (False, False)
-    assert check.check(on_rug, 5.0, []) == (False, True)                       # named by no command: always F*
+    assert check.check(on_rug, 1.0, [rug_c, mat_c]) == (False, True, pytest.approx(0.7))   # 0.5 m in + r
+    assert check.check(on_rug, 5.0, [rug_c, mat_c])[:2] == (False, False)      # lifted: crossing abides
+    assert check.check(near_mat, 5.0, [rug_c, mat_c]) == (False, True, pytest.approx(0.1))  # in the 0.5 m
+    assert check.check(near_mat, 5.0, [rug_c])[:2] == (False, False)
+    assert check.check(on_rug, 5.0, [])[:2] == (False, True)                   # named by no command: always F*
     assert check.min_clearance[1] == pytest.approx(0.6 - 0.2)

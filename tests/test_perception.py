@@ -201,7 +201,7 @@ def test_detector_failure_keeps_the_previous_layer(caplog):
 
     K, T, depth = down_camera()
     obs = type("Obs", (), dict(rgb=np.zeros((*depth.shape, 3), np.uint8), depth=depth, intrinsics=K,
-                              world_from_camera=T, pose=np.array([2.0, 2.0, 0.0])))()
+                              world_from_camera=T, pose=np.array([2.0, 2.0, 0.0]), t=0.0))()
     plan = np.zeros(SPEC.shape, bool)
     plan[0] = True
     predictor = ConstraintPredictor(Broken(), SPEC, FloorPlan(plan, SPEC))

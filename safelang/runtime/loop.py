@@ -74,6 +74,7 @@ class Episode:
         self.max_staleness = 0.0
         self.realtime = lat["clock"] == "realtime"
         self._typed: list[str] = []             # commands typed on stdin (realtime mode)
+        self._final: dict | None = None         # results.json, once written (the plot's title)
 
     def _listen_stdin(self) -> None:
         """Realtime mode: every line typed on stdin is a language command, given when it arrives."""
@@ -235,7 +236,8 @@ class Episode:
                            "w": float(action[1]), "V": value, "filter_active": active,
                            "plan_time_s": end - start, "filter_time_s": end - filter_start,
                            "speed": float(action[0]), "value_staleness_s": self.staleness(t)}
-                    row["in_collision"], row["in_semantic"] = (None, None) if self.truth_check is None else \
+                    row["in_collision"], row["in_semantic"], row["depth_m"] = (None, None, None) \
+                        if self.truth_check is None else \
                         self.truth_check.check(env.pose, t, self.predictor.language.constraints)
                     self.max_staleness = max(self.max_staleness, row["value_staleness_s"])
                     rows.append(row)
@@ -257,7 +259,7 @@ class Episode:
             status = f"failed: {type(e).__name__}: {e}"
             raise
         finally:
-            results = self._results(rows, reached, t_goal, status)
+            results = self._final = self._results(rows, reached, t_goal, status)
             writer.results(results)
             writer.close()
             self._plot(rows)
@@ -274,7 +276,7 @@ class Episode:
                "commands": [{"t": t, "text": text if isinstance(text, str) else repr(text)} for t, text in self.commands],
                "command_messages": list(self.predictor.language.messages), "status": status,
                "complete": status == "complete", "steps": len(rows)}
-        out.update(summarize(rows, self.env.goal, reached, t_goal, self.method.filtered))
+        out.update(summarize(rows, self.env.goal, reached, t_goal, self.method.filtered, self.env.dt))
         out.update({"brt_update_s": self.log["brt_update_s"], "detector_s": self.log["detector_s"],
                     "value_updates": self.log["value_updates"],
                     "value_staleness_s": {"max": self.max_staleness, "final": self.staleness(rows[-1]["t"]) if rows else 0.0},
@@ -300,4 +302,12 @@ class Episode:
         truth = self.truth
         plot_run(self.out / "plot.png", self.spec, self.predictor.physical_source.occupied if truth is None else truth.physical,
                  None if truth is None else truth.semantic, self.failure, self._brt_slice(theta), traj, active,
-                 self.env.goal, f"{self.env.name} / {self.method.name}" + ("" if self.env.closed_loop else " (replay)"))
+                 self.env.goal, self._title())
+
+    def _title(self) -> str:
+        r = self._final or {}
+        fa = r.get("filter_active_frac")
+        facts = [f"reached={r.get('reached_goal')}", f"abides={r.get('abides')}",
+                 "filter n/a" if fa is None else f"filter {100 * fa:.0f}%"]
+        replay = "" if self.env.closed_loop else " (replay)"
+        return f"{self.env.name} / {self.method.name}{replay} — " + ", ".join(facts)

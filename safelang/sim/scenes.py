@@ -61,6 +61,13 @@ class Box:
         d = np.abs(self._local(xy)) - np.array(self.size) / 2
         return np.hypot(np.maximum(d[..., 0], 0), np.maximum(d[..., 1], 0))
 
+    def signed_distance(self, xy: np.ndarray) -> np.ndarray:
+        """Exact signed distance ``(...)`` [m] from points ``(..., 2)``: positive outside, minus the distance
+        to the boundary inside."""
+        d = np.abs(self._local(xy)) - np.array(self.size) / 2
+        outside = np.hypot(np.maximum(d[..., 0], 0), np.maximum(d[..., 1], 0))
+        return outside + np.minimum(np.maximum(d[..., 0], d[..., 1]), 0)
+
     def nearest(self, xy: np.ndarray) -> np.ndarray:
         """The footprint's point ``(..., 2)`` nearest to each of ``xy`` ``(..., 2)`` (the point itself inside)."""
         half = np.array(self.size) / 2

@@ -1,0 +1,58 @@
+"""The studies: their sweeps, the launchers they run through, and one small study end to end."""
+import json
+import math
+
+import pytest
+import yaml
+
+from safelang import study
+from safelang.config import compose
+
+FAST = ["brt.theta_cells=24", "planner.num_samples=512", "output.tensorboard=false"]
+
+
+@pytest.mark.parametrize("launcher,target", [("joblib", "hydra_plugins.hydra_joblib_launcher"),
+                                             ("submitit_slurm", "hydra_plugins.hydra_submitit_launcher"),
+                                             ("submitit_local", "hydra_plugins.hydra_submitit_launcher")])
+def test_the_launcher_configs_compose(launcher, target):
+    from pathlib import Path
+
+    from hydra import compose as hydra_compose, initialize_config_dir
+
+    configs = Path(study.__file__).resolve().parents[1] / "configs"
+    with initialize_config_dir(config_dir=str(configs), version_base="1.3"):
+        cfg = hydra_compose("main", overrides=[f"hydra/launcher={launcher}", "config=sim_timing", "command_t=9"],
+                            return_hydra_config=True)
+    assert cfg.hydra.launcher._target_.startswith(target)
+    assert cfg.commands[0].t == 9
+
+
+def test_every_study_sweeps_what_the_paper_varies():
+    seeds = [0, 1]
+    size = lambda s: math.prod(len(v) for v in s.swept.values())
+    assert sum(map(size, study.sweeps("table1", seeds))) == 2 * 2 * 4 * 2           # scenes × regions × methods × seeds
+    assert sum(map(size, study.sweeps("language", seeds))) == 8 * 2 * 2             # phrasings × regions × seeds
+    assert sum(map(size, study.sweeps("timing", seeds))) == 2 * 3 * 2               # methods × times × seeds
+    assert {s.fixed[0] for s in study.sweeps("table2", seeds)} == {"config=hardware", "config=hardware_spill",
+                                                                   "config=hardware_household"}
+    for s in study.sweeps("language", seeds):                                      # the override parses
+        cfg = compose(*s.fixed)
+        assert cfg["commands"] == [{"t": 0.0, "text": s.tags["phrasing"]}]
+    with pytest.raises(ValueError, match="unknown study"):
+        study.sweeps("table3", seeds)
+
+
+def test_a_study_runs_through_the_joblib_launcher_and_writes_its_outputs(tmp_path, monkeypatch):
+    tiny = [study.Sweep("tiny", ["config=sim_hallway", "sim.max_time=1.0", *FAST],
+                        {"method": ["plan_lang", "safe_lang"], "seed": [0]})]
+    monkeypatch.setattr(study, "sweeps", lambda name, seeds: tiny)
+    rows = study.main(["table1", "--seeds", "1", "--jobs", "2", "--out", str(tmp_path)])
+    assert sorted(r["method"] for r in rows) == ["plan_lang", "safe_lang"]
+    saved = json.loads((tmp_path / "study.json").read_text())
+    assert [set(r) - {"run"} for r in saved] == [set(study.ROW_KEYS)] * 2
+    assert all(r["region"] == "mask" and r["plan_time_ms"] > 0 for r in saved)
+    text = (tmp_path / "study.md").read_text()
+    assert "| plan_lang |" in text and "0.056 (±0.055)" in text and "table1.png" in text      # the paper beside
+    assert (tmp_path / "table1.png").stat().st_size > 10_000
+    cfg = yaml.safe_load((tmp_path / "runs" / "tiny" / "0" / "config.yaml").read_text())
+    assert cfg["sim"]["max_time"] == 1.0
