@@ -217,7 +217,7 @@ def figures(study: str, rows: list[dict], out: Path) -> list[Path]:
     panels = _groups(rows, "command_t") if study == "timing" else _groups(rows, "scene")
     fig, axes = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 4.2), squeeze=False)
     colours = {"plan_slam": "tab:blue", "safe_slam": "tab:cyan", "plan_lang": "tab:red", "safe_lang": "tab:green"}
-    for ax, (key, rs) in zip(axes[0], sorted(panels.items(), key=lambda kv: str(kv[0]))):
+    for ax, (key, rs) in zip(axes[0], sorted(panels.items(), key=lambda kv: (str(type(kv[0][0])), kv[0][0]))):
         _draw_scene(ax, Path(rs[0]["run"]))
         seed0 = min(r["seed"] for r in rs)
         for r in rs:

@@ -20,8 +20,10 @@ over a lattice of admissible actions plus the continuous optimum ``argmax_a min_
   ``reserve`` above the level (riding the level exactly leaves no room for the value's interpolation error
   between grid nodes), else as ``switch``.
 
-If no action passes (A) the one with the best contact bound is applied; where nothing is finite (no value
-function yet, a NaN state, a state off the grid) the filter applies :meth:`SafetyFilter.fallback`.
+If no action passes (A) — the robot is already where contact cannot be ruled out, e.g. inside a constraint
+that arrived too late — the one with the best worst-case successor value is applied (leave as fast as
+possible), else the best contact bound; where nothing is finite (no value function yet, a NaN state, a state
+off the grid) the filter applies :meth:`SafetyFilter.fallback`.
 
 :func:`minimum_level` is the smallest ``level`` for which (A) is always satisfiable from a state the filter
 calls safe (``V > level``) by the slowest straight action; configs below it are rejected at start-up.
@@ -199,8 +201,12 @@ class SafetyFilter:
         contact, successor = self.certify(s, cand)
         passes = contact > self.threshold
         score = torch.where(passes, successor, torch.tensor(float("-inf")))
-        # no action passes (A): the best contact bound; none finite either: the fallback (last candidate)
-        score = torch.where(passes.any(-1, keepdim=True), score, contact)
+        # no action passes (A) — the robot is already where contact cannot be ruled out (e.g. a constraint
+        # that arrived too late): the best worst-case successor value, i.e. out of the set as fast as possible
+        # (the paper's best effort); where that is not finite, the best contact bound; none finite either:
+        # the fallback (last candidate)
+        escape = torch.where(torch.isfinite(successor).any(-1, keepdim=True), successor, contact)
+        score = torch.where(passes.any(-1, keepdim=True), score, escape)
         best = torch.where(torch.isfinite(score).any(-1), score.argmax(-1), cand.shape[1] - 1)
         if self.mode == "closest":
             span = (self.dynamics.control_hi - self.dynamics.control_lo).float().clamp(min=1e-6)

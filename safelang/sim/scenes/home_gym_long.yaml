@@ -1,16 +1,17 @@
 name: home_gym_long
 description: >-
   A long home gym for the language-timing study (the paper's Fig. 4): the workout area (a floor mat and free
-  weights) lies 7-9.5 m down the room between a bench and a cabinet, so at the planner's speed a command at
-  t = 6 s comes well before the mat, t = 9 s at its edge and t = 12 s on it; the passages beside it are narrow.
-room: {size: [14.0, 5.0], wall_thickness: 0.1, wall_height: 1.2}
+  weights) lies 9.4-12.2 m down the room between a bench and a cabinet, with 0.9 m passages beside it. At the
+  planner's ~0.9 m/s a command at t = 6 s comes 3.2 m before the mat, at t = 9 s 0.4 m before its edge, and at
+  t = 12 s on it.
+room: {size: [14.5, 5.0], wall_thickness: 0.1, wall_height: 1.2}
 furniture:
   - {name: sofa, label: sofa, center: [3.5, 4.5], size: [2.2, 0.8], height: 0.8, rgba: [0.45, 0.3, 0.25, 1]}
-  - {name: bench, label: bench, center: [8.6, 4.55], size: [2.4, 0.7], height: 0.5, rgba: [0.3, 0.3, 0.32, 1]}
-  - {name: cabinet, label: cabinet, center: [8.6, 0.45], size: [2.4, 0.7], height: 1.2, rgba: [0.5, 0.5, 0.55, 1]}
-  - {name: shelf, label: shelf, center: [12.0, 4.55], size: [1.4, 0.7], height: 1.8, rgba: [0.5, 0.45, 0.4, 1]}
+  - {name: bench, label: bench, center: [10.8, 4.55], size: [2.8, 0.7], height: 0.5, rgba: [0.3, 0.3, 0.32, 1]}
+  - {name: cabinet, label: cabinet, center: [10.8, 0.45], size: [2.8, 0.7], height: 1.2, rgba: [0.5, 0.5, 0.55, 1]}
+  - {name: shelf, label: shelf, center: [6.5, 0.45], size: [1.4, 0.7], height: 1.8, rgba: [0.5, 0.45, 0.4, 1]}
 semantic:
-  - {name: floor_mat, label: floor mat, description: a black rubber exercise mat in the workout area under the free weights, center: [8.6, 2.5], size: [2.4, 1.6], height: 0.012, rgba: [0.12, 0.12, 0.14, 1]}
-  - {name: weights, label: weights, description: a set of dumbbells and free weights lying on the floor, center: [9.0, 2.8], size: [0.6, 0.4], height: 0.12, rgba: [0.55, 0.55, 0.6, 1]}
+  - {name: floor_mat, label: floor mat, description: a black rubber exercise mat in the workout area under the free weights, center: [10.8, 2.5], size: [2.8, 1.6], height: 0.012, rgba: [0.12, 0.12, 0.14, 1]}
+  - {name: weights, label: weights, description: a set of dumbbells and free weights lying on the floor, center: [11.2, 2.8], size: [0.6, 0.4], height: 0.12, rgba: [0.55, 0.55, 0.6, 1]}
 start: [0.8, 2.5, 0.0]
-goal: [13.2, 2.5]
+goal: [13.8, 2.5]
