@@ -1,4 +1,6 @@
-"""The paper's Table I: the four methods on the simulated scenes, several seeds, next to the paper's numbers.
+"""The paper's Table I: the four methods on the simulated scenes, several seeds, next to the paper's numbers
+(in-process and sequential, for timing comparisons; ``python -m safelang.study table1`` is the study with both
+region modes, parallel runs and figures).
 
     python benchmarks/closed_loop.py --json out.json [--seeds 0,1,2] [--scenes sim_home_gym,sim_hallway]
                                      [--methods plan_slam,safe_slam,plan_lang,safe_lang] [override ...]
@@ -18,17 +20,7 @@ sys.path.insert(0, str(ROOT))
 
 from safelang.config import compose  # noqa: E402
 from safelang.run import run  # noqa: E402
-
-PAPER = {  # Table I of the paper: plan time [s] (± std), cost to goal, abides F*, filter active
-    ("sim_home_gym", "plan_slam"): ("0.033 (±0.011)", "1.83", "no", "N/A"),
-    ("sim_home_gym", "safe_slam"): ("0.071 (±0.045)", "1.95", "no", "0.0%"),
-    ("sim_home_gym", "plan_lang"): ("0.115 (±0.054)", "inf (collision)", "no", "N/A"),
-    ("sim_home_gym", "safe_lang"): ("0.105 (±0.057)", "2.10", "yes", "23.83%"),
-    ("sim_hallway", "plan_slam"): ("0.083 (±0.053)", "3.39", "no", "N/A"),
-    ("sim_hallway", "safe_slam"): ("0.090 (±1.34)", "3.40", "no", "12.37%"),
-    ("sim_hallway", "plan_lang"): ("0.056 (±0.055)", "3.19", "no", "N/A"),
-    ("sim_hallway", "safe_lang"): ("0.172 (±0.099)", "4.06", "yes", "61.67%"),
-}
+from safelang.study import PAPER_TABLE1 as PAPER  # noqa: E402
 
 
 def main(argv=None):

@@ -240,7 +240,8 @@ def figures(study: str, rows: list[dict], out: Path) -> list[Path]:
 
 
 def _draw_scene(ax, run: Path) -> None:
-    """The run's scene: walls and furniture grey, semantic objects pink, start and goal; axes in metres."""
+    """The run's scene: walls and furniture grey, semantic objects pink, start and goal; axes in metres and a
+    1 m scale bar."""
     from matplotlib.patches import Polygon
 
     from safelang.sim import load_scene
@@ -252,6 +253,8 @@ def _draw_scene(ax, run: Path) -> None:
             ax.add_patch(Polygon(b.corners(), closed=True, color=colour))
     ax.plot(*scene.start[:2], "o", color="darkgreen")
     ax.plot(*scene.goal, "*", color="navy", ms=12)
+    ax.plot([scene.size[0] - 1.3, scene.size[0] - 0.3], [0.3, 0.3], color="black", lw=3)      # a 1 m scale bar
+    ax.text(scene.size[0] - 0.8, 0.38, "1 m", ha="center", va="bottom", fontsize=7)
     ax.set_xlim(0, scene.size[0])
     ax.set_ylim(0, scene.size[1])
     ax.set_aspect("equal")
