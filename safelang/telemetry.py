@@ -138,6 +138,5 @@ def plot_run(path: Path, spec, truth_physical, truth_semantic, inferred, brt_sli
                Line2D([], [], marker="o", color="darkgreen", ls="", label="start"),
                Line2D([], [], marker="*", color="navy", ls="", ms=10, label="goal")]
     ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=4, fontsize=7, frameon=False)
-    fig.tight_layout()
-    fig.savefig(path)
+    fig.savefig(path, bbox_inches="tight")
     plt.close(fig)
