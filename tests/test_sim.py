@@ -179,3 +179,15 @@ def test_show_writes_a_png(tmp_path):
     img = cv2.imread(str(out))
     assert img is not None and img.shape[0] >= 480 and img.shape[1] > 320
     assert len(np.unique(img.reshape(-1, 3), axis=0)) > 50          # not blank
+
+
+def test_torch_compile_and_transformers_still_load_after_rendering():
+    """Rendering first, then the lazy import of torch._dynamo / triton (torch.compile, transformers' models),
+    used to kill the process with a segfault; run in a fresh interpreter so a crash fails only this test."""
+    import subprocess
+    import sys
+
+    code = ("from safelang.sim import SimEnv\nenv = SimEnv('hallway', render=False)\nenv.reset(0)\nenv.render()\n"
+            "import torch\nprint(float(torch.compile(lambda x: 2 * x)(torch.ones(2)).sum()))\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0 and proc.stdout.strip().endswith("4.0"), proc.stderr[-2000:]

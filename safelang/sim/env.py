@@ -132,6 +132,10 @@ class SimEnv:
     def _render(self):
         self._sync()
         if self._renderer is None:
+            # triton's CUDA libraries loaded after Mesa's EGL context crash the process (a segfault when
+            # torch.compile or transformers imports torch._dynamo later), so load them first (~1 s, once)
+            import torch._dynamo  # noqa: F401
+
             self._renderer = self._mj.Renderer(self.model, self.camera.height, self.camera.width)
         r = self._renderer
         r.update_scene(self.data, camera=CAMERA_NAME)
