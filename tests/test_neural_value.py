@@ -135,3 +135,50 @@ def test_pretrain_cli_writes_a_checkpoint_the_backend_starts_from(tmp_path):
     grid = subprocess.run([sys.executable, "-m", "safelang.pretrain", "brt=grid", f"hydra.run.dir={tmp_path / 'g'}"],
                           capture_output=True, text=True, timeout=120)
     assert grid.returncode == 2 and "error: brt=neural is needed" in grid.stderr
+
+
+class _Overconfident(torch.nn.Module):
+    """A stand-in value ``V = g + 0.5`` for the failure set ``{x <= 0}``: it calls states near the wall safe
+    that its own safe controller (∇V = (1, 0, 0): slowest speed, full turn) cannot keep out of it."""
+
+    tau_max = 1.0
+
+    def __init__(self):
+        super().__init__()
+        self.register_buffer("lo", torch.tensor([-0.5, 0.0]))
+        self.register_buffer("hi", torch.tensor([2.5, 3.0]))
+
+    def forward(self, tau, s):
+        return s[..., 0] + 0.5
+
+    def value_and_gradient(self, tau, s, create_graph=False):
+        grad = torch.zeros_like(s)
+        grad[..., 0] = 1.0
+        return self(tau, s), None, grad
+
+
+def test_the_calibrated_shift_bounds_the_false_safe_rate_of_independent_rollouts():
+    """δ from calibrate_shift, checked on fresh states with a finer integration of the same closed loop: among
+    states with V > δ at most the bound (plus sampling slack) reach the failure set. Skipping the rollouts or
+    shortening them gives a δ that fails this check."""
+    from train.online import calibrate_shift
+
+    dyn = Unicycle3D(0.1, 1.0, 1.0, 0.1)
+    model = _Overconfident()
+    margin = lambda s: s[..., 0]
+    cal = calibrate_shift(model, dyn, margin, samples=4000, horizon=1.5, false_safe_bound=0.05, dt=0.05, seed=0)
+    assert 0.0 < cal.delta < 0.5 + 1e-6 and cal.false_safe_rate <= 0.05 and 0 < cal.unsafe_rate < 1
+    gen = torch.Generator().manual_seed(123)
+    s = torch.tensor([-0.5, 0.0, -math.pi]) + torch.rand(20000, 3, generator=gen) * torch.tensor([3.0, 3.0, 2 * math.pi])
+    v0 = model(None, s)
+    pose, worst = s.clone(), margin(s)
+    for _ in range(300):                                                # 1.5 s at 5 ms
+        _, _, p = model.value_and_gradient(None, pose)
+        pose = pose + 0.005 * dyn.dynamics(pose, dyn.optimal_control(pose, p), dyn.optimal_disturbance(pose, p))
+        worst = torch.minimum(worst, margin(pose))
+    called_safe = v0 > cal.delta
+    rate = float(((worst <= 0) & called_safe).sum() / called_safe.sum())
+    assert rate <= 0.05 + 0.01
+    lazy = calibrate_shift(model, dyn, margin, samples=4000, horizon=0.0, false_safe_bound=0.05, seed=0)
+    called_safe = v0 > lazy.delta                                       # no rollouts: the shift is too small
+    assert float(((worst <= 0) & called_safe).sum() / called_safe.sum()) > 0.05 + 0.01
