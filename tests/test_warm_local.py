@@ -101,3 +101,22 @@ def test_bad_margins_are_rejected(small_room):
         HJISolver(DYN, grid, scheme="weno7")
     with pytest.raises(ValueError, match="convergence"):
         HJISolver(DYN, grid, convergence="sometimes")
+
+
+def test_a_local_window_grows_until_the_new_tube_fits(base, monkeypatch):
+    """The new box's tube reaches past the first window (the changed cells plus the halo), so the window must
+    grow to match the full solve where the filter reads the value (|V| < 0.3 m). Frozen at its first size it
+    still agrees in sign (which is why sign agreement alone did not notice) but is 7× further off there."""
+    grid, occ, _, before = base
+    g_new = signed_distance(add_box(occ, NEW_BOX), grid)
+    cold = HJISolver(DYN, grid).solve(g_new)
+    solver = HJISolver(DYN, grid)
+    first = solver._bounding_window(solver.prepare_margin(g_new) < before.margin - solver.settings.change_tol)
+    local = solver.solve(g_new, init=before)
+    band = cold.values.abs() < 0.3
+    error = lambda r: float((r.values - cold.values).abs()[band].max())
+    assert local.strategy == "local" and error(local) < 0.02
+    assert np.prod([b - a for a, b in local.window]) > np.prod([b - a for a, b in first.bounds])
+    monkeypatch.setattr(HJISolver, "_grow", lambda self, window, *rest: window)
+    frozen = HJISolver(DYN, grid).solve(g_new, init=before)
+    assert error(frozen) > 0.03
