@@ -219,3 +219,35 @@ def test_detector_failure_keeps_the_previous_layer(caplog):
     assert update.semantic.sum() > 0 and update.changed is not None
     i0, i1, j0, j1 = update.changed
     assert update.semantic[i0:i1, j0:j1].sum() == update.semantic.sum()
+
+
+def test_owlv2_post_processing_maps_square_padded_boxes_to_pixels(tiny_owlv2):
+    """OWLv2 pads the image to a square at the bottom/right: a box at normalised (cx, cy, w, h) of that square
+    is in pixels of side max(H, W), for both axes. Per-query NMS keeps one of two overlapping boxes of the same
+    query and both of different queries; the threshold drops weak boxes; labels name the queries. (transformers
+    ≥ 4.47 scales by max(H, W) itself, so target sizes (H, W) and (side, side) agree there; older releases
+    scale by the target size per axis, where only (side, side) gives these pixels.)"""
+    from models.detectors.owlv2 import OWLv2Detector
+
+    det = OWLv2Detector(tiny_owlv2, score_threshold=0.3, nms_iou=0.5)
+    real = det.model
+
+    def scripted(**inputs):
+        out = real(**inputs)
+        n, q = out.logits.shape[1], out.logits.shape[2]
+        logits = torch.full((1, n, q), -9.0)
+        boxes = torch.full((1, n, 4), 0.05)
+        logits[0, 0, 0], boxes[0, 0] = 3.0, torch.tensor([0.5, 0.25, 0.2, 0.1])        # query 0
+        logits[0, 1, 0], boxes[0, 1] = 2.0, torch.tensor([0.51, 0.25, 0.2, 0.1])       # overlaps it: suppressed
+        logits[0, 2, 1], boxes[0, 2] = 2.0, torch.tensor([0.51, 0.25, 0.2, 0.1])       # query 1: kept
+        logits[0, 3, 1], boxes[0, 3] = -2.0, torch.tensor([0.2, 0.2, 0.1, 0.1])        # below the threshold
+        out.logits, out.pred_boxes = logits, boxes
+        return out
+
+    det.model = scripted
+    rgb = np.zeros((120, 200, 3), np.uint8)                           # wider than high: padded below
+    out = det.detect(rgb, ["rug", "tape"])
+    assert len(out) == 2 and sorted(out.labels) == ["rug", "tape"]
+    rug = out.boxes[out.labels.index("rug")]
+    torch.testing.assert_close(rug, torch.tensor([80.0, 40.0, 120.0, 60.0]), atol=0.5, rtol=0)
+    assert float(out.scores[out.labels.index("rug")]) == pytest.approx(float(torch.sigmoid(torch.tensor(3.0))))
