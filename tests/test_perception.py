@@ -224,9 +224,9 @@ def test_detector_failure_keeps_the_previous_layer(caplog):
 def test_owlv2_post_processing_maps_square_padded_boxes_to_pixels(tiny_owlv2):
     """OWLv2 pads the image to a square at the bottom/right: a box at normalised (cx, cy, w, h) of that square
     is in pixels of side max(H, W), for both axes. Per-query NMS keeps one of two overlapping boxes of the same
-    query and both of different queries; the threshold drops weak boxes; labels name the queries. (transformers
-    ≥ 4.47 scales by max(H, W) itself, so target sizes (H, W) and (side, side) agree there; older releases
-    scale by the target size per axis, where only (side, side) gives these pixels.)"""
+    query and both of different queries; the threshold drops weak boxes; labels name the queries. (The transformers
+    installed here scales by max(H, W) itself, so target sizes (H, W) and (side, side) agree; releases that
+    scale by the target size per axis give these pixels only with (side, side), which the detector passes.)"""
     from models.detectors.owlv2 import OWLv2Detector
 
     det = OWLv2Detector(tiny_owlv2, score_threshold=0.3, nms_iou=0.5)
