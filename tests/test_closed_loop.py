@@ -75,11 +75,17 @@ def test_run_folder_holds_every_output(hallway_safe_lang):
 def test_tensorboard_events_are_real(tmp_path):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-    run(compose("config=sim_hallway", "method=safe_slam", "output.tensorboard=true", "sim.max_time=3.0"), tmp_path)
+    run(compose("config=sim_hallway", "method=safe_lang", "output.tensorboard=true", "sim.max_time=3.0"), tmp_path)
     acc = EventAccumulator(str(tmp_path))
     acc.Reload()
-    assert {"step/plan_time_s", "step/V", "step/filter_active"} <= set(acc.Tags()["scalars"])
-    assert len(acc.Scalars("step/plan_time_s")) == 30
+    scalars, images = set(acc.Tags()["scalars"]), set(acc.Tags()["images"])
+    assert {"step/plan_time_s", "step/V", "step/filter_active", "step/value_staleness_s"} <= scalars
+    assert {"update/detector_s", "update/changed_cells", "update/brt_s", "update/brt_iterations"} <= scalars
+    assert {"camera/detections", "map/failure_set", "map/brt_slice"} <= images
+    assert len(acc.Scalars("step/plan_time_s")) == 30 and acc.Scalars("update/brt_s")[0].value > 0
+    profiled = tmp_path / "profiled"
+    run(compose("config=sim_hallway", "method=plan_slam", "output.profile=true", "sim.max_time=0.5"), profiled)
+    assert list(profiled.rglob("*.pt.trace.json*")), "output.profile writes a torch.profiler trace"
 
 
 def test_failed_or_nan_value_updates_keep_the_last_valid_one(tmp_path, monkeypatch, caplog):

@@ -138,3 +138,36 @@ def test_smoothing_and_cost_terms():
     with pytest.raises(ValueError, match="unknown cost term"):
         build_cost({"speed": {}})
     assert isinstance(MapCollision(occ.numpy(), (0, 0), 1.0)(s, a), torch.Tensor)
+
+
+def test_nan_costs_lose_and_never_reach_the_action():
+    """Samples whose cost is NaN get zero weight: a cost that is NaN for every fast rollout yields a slow,
+    finite action."""
+    goal = GoalDistance((6.0, 0.0))
+    nan_when_fast = lambda s, a: torch.where((a[..., 0] > 0.5).any(-1), torch.nan, goal(s, a))
+    planner = MPPI(DYN, nan_when_fast, num_samples=512, horizon=10, noise_sigma=(0.5, 0.5), seed=4)
+    for _ in range(5):
+        a = planner.command(torch.zeros(3))
+    assert torch.isfinite(a).all() and float(a[0]) <= 0.5 + 1e-6
+    assert torch.isfinite(planner.last_costs).all()
+
+
+def test_noise_mean_shifts_the_update_when_costs_do_not_discriminate():
+    """With a constant cost the weights are uniform and the update is the mean of the (clipped) noise, so a
+    noise mean of +0.4 rad/s on ω turns the robot left; zero mean does not."""
+    flat = lambda s, a: torch.zeros(a.shape[:-2])
+    shifted = MPPI(DYN, flat, num_samples=4096, horizon=5, noise_sigma=(0.2, 0.2), noise_mu=(0.0, 0.4),
+                   control_cost=0.0, seed=2)
+    centred = MPPI(DYN, flat, num_samples=4096, horizon=5, noise_sigma=(0.2, 0.2), control_cost=0.0, seed=2)
+    assert abs(float(shifted.command(torch.zeros(3))[1]) - 0.4) < 0.03
+    assert abs(float(centred.command(torch.zeros(3))[1])) < 0.03
+
+
+def test_compiled_mppi_plans_like_eager():
+    cost = build_cost({"goal": {"weight": 1.0}, "collision": {"weight": 1e4}}, goal=(6.0, 4.0), occupancy=wall_map(),
+                      origin=ORIGIN, resolution=RES)
+    make = lambda compile: MPPI(DYN, cost, num_samples=256, horizon=8, noise_sigma=(0.5, 1.0), seed=9, compile=compile)
+    eager, compiled = make(False), make(True)
+    s = torch.tensor([2.0, 4.0, 0.0])
+    for _ in range(3):
+        torch.testing.assert_close(compiled.command(s), eager.command(s), atol=1e-5, rtol=1e-4)
