@@ -2,6 +2,7 @@
 (``brt=neural``); the training and calibration live in :mod:`train.online`."""
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -78,8 +79,8 @@ class NeuralBackend(BackendBase):
         return 0.0 if self.result is None else self.result.delta
 
     def compute(self, margin: Tensor) -> NeuralResult:
-        import time
-
+        """Train or fine-tune (:func:`train.online.online_update`), calibrate, evaluate on the grid nodes and
+        verify against the hold; the published network is untouched."""
         start = time.perf_counter()
         previous = self.result
         model, optimizer, history = online_update(
