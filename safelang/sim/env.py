@@ -1,6 +1,7 @@
 """The MuJoCo simulator: a kinematic unicycle base with an RGB-D camera in a scene, and its ground truth."""
 from __future__ import annotations
 
+import importlib
 import math
 import os
 from typing import Callable
@@ -134,7 +135,7 @@ class SimEnv:
         if self._renderer is None:
             # triton's CUDA libraries loaded after Mesa's EGL context crash the process (a segfault when
             # torch.compile or transformers imports torch._dynamo later), so load them first (~1 s, once)
-            import torch._dynamo  # noqa: F401
+            importlib.import_module("torch._dynamo")
 
             self._renderer = self._mj.Renderer(self.model, self.camera.height, self.camera.width)
         r = self._renderer
