@@ -47,10 +47,6 @@ class Method:
     filtered: bool          # a safety filter shields the planner
     planner_map: str        # the planner avoids the inferred failure set or the mapped obstacles (``slam``)
 
-    @property
-    def planner_uses_language(self) -> bool:
-        return self.planner_map == "inferred" and self.language
-
 
 def method(cfg) -> Method:
     """The :class:`Method` of ``cfg['method']``."""

@@ -122,6 +122,7 @@ def test_one_robot_radius_reaches_the_simulator_planner_backend_and_filter():
     """robot.radius=0.3: the simulator's collision test, the planner's inflated map, the value's margin and
     the filter's raster bound all use 0.3 m (default: the robot description's base, 0.18 m)."""
     from safelang.sim.robot import ROBOT_RADIUS
+    from safelang.sim.scenes import disc_overlaps
     from safelang.safety.filter import discretisation_error
 
     assert ex.robot_radius(compose()) == ROBOT_RADIUS == 0.18
@@ -131,7 +132,7 @@ def test_one_robot_radius_reaches_the_simulator_planner_backend_and_filter():
     wall = env.scene.walls[0]                       # the south wall's inner face at y = 0.1
     x = wall.center[0]
     assert env.in_collision((x, 0.1 + 0.25, 0.0)) and not ex.make_env(compose()).in_collision((x, 0.1 + 0.25, 0.0))
-    assert env._overlaps(env.footprints()[0], (x, 0.1 + 0.25, 0.0))
+    assert disc_overlaps(env.footprints()[0], (x, 0.1 + 0.25, 0.0), env.radius)
     context = ex.plan_context(env.goal, env.floor_plan(), env.spec, ex.robot_radius(cfg))
     thin = ex.plan_context(env.goal, env.floor_plan(), env.spec, ROBOT_RADIUS)
     assert float(context.occupancy.sum()) > float(thin.occupancy.sum())

@@ -74,7 +74,6 @@ class Episode:
         self.max_staleness = 0.0
         self.realtime = lat["clock"] == "realtime"
         self._typed: list[str] = []             # commands typed on stdin (realtime mode)
-        self._final: dict | None = None         # results.json, once written (the plot's title)
 
     def _listen_stdin(self) -> None:
         """Realtime mode: every line typed on stdin is a language command, given when it arrives."""
@@ -259,10 +258,10 @@ class Episode:
             status = f"failed: {type(e).__name__}: {e}"
             raise
         finally:
-            results = self._final = self._results(rows, reached, t_goal, status)
+            results = self._results(rows, reached, t_goal, status)
             writer.results(results)
             writer.close()
-            self._plot(rows)
+            self._plot(rows, results)
             self.detector_worker.close()
             self.brt_worker.close()
             env.close()
@@ -294,7 +293,7 @@ class Episode:
                     "errors": self.log["errors"]})
         return out
 
-    def _plot(self, rows) -> None:
+    def _plot(self, rows, results: dict) -> None:
         traj = np.array([[r["x"], r["y"]] for r in rows]) if rows else np.zeros((0, 2))
         active = np.array([r["filter_active"] for r in rows], dtype=bool)
         theta = rows[-1]["theta"] if rows else 0.0
@@ -302,10 +301,9 @@ class Episode:
         truth = self.truth
         plot_run(self.out / "plot.png", self.spec, self.predictor.physical_source.occupied if truth is None else truth.physical,
                  None if truth is None else truth.semantic, self.failure, self._brt_slice(theta), traj, active,
-                 self.env.goal, self._title())
+                 self.env.goal, self._title(results))
 
-    def _title(self) -> str:
-        r = self._final or {}
+    def _title(self, r: dict) -> str:
         fa = r.get("filter_active_frac")
         facts = [f"reached={r.get('reached_goal')}", f"abides={r.get('abides')}",
                  "filter n/a" if fa is None else f"filter {100 * fa:.0f}%"]

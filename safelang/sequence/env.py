@@ -14,7 +14,7 @@ from safelang.maps import rasterize
 from safelang.sequence.tum import (TUM_DEPTH_SCALE, associate, map_spec, matrix_from_pose, read_floor_plan,
                                    read_list)
 from safelang.sim.robot import ROBOT_RADIUS
-from safelang.sim.scenes import parse_box
+from safelang.sim.scenes import disc_overlaps, parse_box
 
 
 def base_pose(world_from_camera: np.ndarray, base_from_camera: np.ndarray) -> np.ndarray:
@@ -82,6 +82,7 @@ class SequenceEnv:
         seg_file = self.path / "segmentation.txt"
         seg = {t: f[0] for t, f in read_list(seg_file)} if seg_file.is_file() else {}
         self._frames = [(rgb[i][0], rgb[i][1][0], depth[j][1][0], seg.get(rgb[i][0])) for i, j in pairs]
+        self._frame_t = np.array([f[0] for f in self._frames])
         self.has_segmentation = all(f[3] is not None for f in self._frames)
         self.t0, self.t_end = float(self._gt_t[0]), float(self._gt_t[-1])
 
@@ -103,8 +104,7 @@ class SequenceEnv:
 
     def render(self) -> Observation:
         """The latest frame at or before the current time, with the camera pose recorded nearest to it."""
-        stamps = [f[0] for f in self._frames]
-        k = max(0, int(np.searchsorted(stamps, self.t0 + self.t + 1e-9)) - 1)
+        k = max(0, int(np.searchsorted(self._frame_t, self.t0 + self.t + 1e-9)) - 1)
         return self._observation(self._frames[k])
 
     def _pose_at(self, stamp: float) -> np.ndarray:
@@ -123,8 +123,7 @@ class SequenceEnv:
             depth = self._image(depth_file, cv2.IMREAD_UNCHANGED).astype(np.float32) / self.depth_scale
             if seg_file is not None:
                 seg = self._image(seg_file, cv2.IMREAD_UNCHANGED).astype(np.int64) - 1
-        xy = self.pose[:2]
-        hit = self._footprints is not None and any(float(b.distance(xy)) < self.radius for b in self._footprints[0])
+        hit = self._footprints is not None and disc_overlaps(self._footprints[0], self.pose, self.radius)
         return Observation(rgb=rgb, depth=depth, segmentation=seg, pose=self.pose.copy(), intrinsics=self.intrinsics,
                            world_from_camera=camera, t=self.t, in_collision=hit)
 

@@ -83,8 +83,14 @@ def read_list(path: Path) -> list[tuple[float, list[str]]]:
 def associate(a: list[float], b: list[float], max_difference: float = MAX_ASSOCIATION_S) -> list[tuple[int, int]]:
     """Index pairs ``(i, j)`` matching each stamp of ``a`` to the nearest of ``b`` within ``max_difference``
     [s], each used once (greedy by time difference, as TUM's associate.py)."""
-    candidates = sorted((abs(x - y), i, j) for i, x in enumerate(a) for j, y in enumerate(b)
-                        if abs(x - y) <= max_difference)
+    order = np.argsort(b)
+    sorted_b = np.asarray(b, dtype=np.float64)[order]
+    candidates = []
+    for i, x in enumerate(a):                      # only the stamps of b within the window (binary search)
+        lo = np.searchsorted(sorted_b, x - max_difference, side="left")
+        hi = np.searchsorted(sorted_b, x + max_difference, side="right")
+        candidates += [(abs(x - sorted_b[k]), i, int(order[k])) for k in range(lo, hi)]
+    candidates.sort()
     used_a, used_b, pairs = set(), set(), []
     for _, i, j in candidates:
         if i not in used_a and j not in used_b:

@@ -13,7 +13,7 @@ from safelang.env import GroundTruth, Observation
 from safelang.maps import MapSpec, rasterize
 from safelang.sim.mjcf import scene_mjcf
 from safelang.sim.robot import CAMERA_NAME, JOINTS, ROBOT_RADIUS, CameraSpec, camera_spec, world_from_camera
-from safelang.sim.scenes import Scene, load_scene
+from safelang.sim.scenes import Scene, disc_overlaps, load_scene
 
 Disturbance = Callable[[np.ndarray], np.ndarray]
 DISTURBANCES = ("none", "uniform")   # or a callable (see SimEnv)
@@ -166,16 +166,11 @@ class SimEnv:
     def in_collision(self, pose, radius: float | None = None) -> bool:
         """Exact disc-rectangle test: the robot's disc (``radius``, default :attr:`radius`) at ``pose``
         overlaps a physical obstacle."""
-        return self._overlaps(self.scene.physical, pose, radius)
+        return disc_overlaps(self.scene.physical, pose, self.radius if radius is None else radius)
 
     def footprints(self):
         """``(physical, semantic)`` footprints of the scene (exact geometry)."""
         return self.scene.physical, self.scene.semantic
-
-    def _overlaps(self, boxes, pose, radius: float | None = None) -> bool:
-        xy = np.asarray(pose, dtype=np.float64)[:2]
-        r = self.radius if radius is None else radius
-        return any(float(box.distance(xy)) < r for box in boxes)
 
     def floor_plan(self) -> np.ndarray:
         """The walls and furniture on :attr:`spec` (the SLAM prior), conservatively rasterised."""

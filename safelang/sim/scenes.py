@@ -82,6 +82,12 @@ class Box:
         return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], -1)
 
 
+def disc_overlaps(boxes, pose, radius: float) -> bool:
+    """Whether a disc of ``radius`` [m] centred at ``pose[:2]`` overlaps any of the footprints ``boxes``."""
+    xy = np.asarray(pose, dtype=np.float64)[:2]
+    return any(float(box.distance(xy)) < radius for box in boxes)
+
+
 @dataclass(frozen=True)
 class Scene:
     """A room with physical obstacles, semantic floor objects, a start pose and a goal."""
