@@ -9,6 +9,7 @@ defaults:
   - _self_
 
 seed: 0
+device: auto                 # auto (CUDA when present) | cpu | cuda | cuda:N: the solver, MPPI, neural value, detector
 output:
   tensorboard: true
   profile: false             # torch.profiler trace into the run folder (TensorBoard's profiler tab)

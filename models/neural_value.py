@@ -86,9 +86,9 @@ class NeuralValue(nn.Module):
         return self.margin(s) + self.scale * self.net(self.features(tau, s)).squeeze(-1)
 
     def value(self, s: Tensor) -> Tensor:
-        s = torch.as_tensor(s, dtype=torch.float32)
+        s = torch.as_tensor(s, dtype=torch.float32, device=self.lo.device)
         with torch.no_grad():
-            v = self(torch.full(s.shape[:-1], self.tau_max), torch.nan_to_num(s))
+            v = self(torch.full(s.shape[:-1], self.tau_max, device=s.device), torch.nan_to_num(s))
         return torch.where(torch.isfinite(s).all(-1), v, torch.full_like(v, float("-inf")))
 
     def value_and_gradient(self, tau: Tensor, s: Tensor, create_graph: bool = False) -> tuple[Tensor, Tensor, Tensor]:
@@ -101,12 +101,13 @@ class NeuralValue(nn.Module):
         return v, d_tau, d_s
 
     def gradient(self, s: Tensor) -> Tensor:
-        s = torch.as_tensor(s, dtype=torch.float32)
-        _, _, grad = self.value_and_gradient(torch.full(s.shape[:-1], self.tau_max), torch.nan_to_num(s))
+        s = torch.as_tensor(s, dtype=torch.float32, device=self.lo.device)
+        _, _, grad = self.value_and_gradient(torch.full(s.shape[:-1], self.tau_max, device=s.device),
+                                             torch.nan_to_num(s))
         return torch.where(torch.isfinite(s).all(-1, keepdim=True), grad, torch.full_like(grad, float("nan")))
 
     def safe_control(self, s: Tensor, dynamics: ControlAffineDynamics) -> Tensor:
-        return dynamics.optimal_control(torch.as_tensor(s, dtype=torch.float32), self.gradient(s))
+        return dynamics.optimal_control(torch.as_tensor(s, dtype=torch.float32, device=self.lo.device), self.gradient(s))
 
 
 def hji_residual(value_fn: Callable[[Tensor, Tensor], Tensor], dynamics: ControlAffineDynamics,

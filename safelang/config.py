@@ -93,6 +93,7 @@ def validate(cfg: Mapping[str, Any]) -> None:
     seed = cfg.get("seed")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ConfigError(f"seed={seed!r}: must be a non-negative integer")
+    _device(cfg)
     name = _get(cfg, "method.name")
     if not isinstance(name, str) or not name:
         raise ConfigError(f"method.name={name!r}: a method needs a name")
@@ -132,6 +133,18 @@ def validate(cfg: Mapping[str, Any]) -> None:
             raise ConfigError(f"commands: each entry is {{t: seconds, text: '...'}}, got {c!r}")
         if isinstance(c["t"], bool) or not isinstance(c["t"], (int, float)) or not c["t"] >= 0:
             raise ConfigError(f"commands: t={c['t']!r} must be a time >= 0 s")
+
+
+def _device(cfg) -> None:
+    import re
+
+    name = cfg.get("device", "auto")
+    if not isinstance(name, str) or not re.fullmatch(r"auto|cpu|cuda(:\d+)?", name):
+        raise ConfigError(f"device={name!r}: choose from {', '.join(ex.DEVICES)} or cuda:N")
+    try:
+        ex.device(cfg)
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
 
 
 def _brt(cfg) -> None:

@@ -48,8 +48,9 @@ class TrainHistory:
 
 
 def sample_states(n: int, lo: Sequence[float], hi: Sequence[float], gen: torch.Generator,
-                  focus=None, focus_fraction: float = 0.5) -> Tensor:
-    """``(n, 3)`` states uniform on the (x, y) box × [-π, π); a share drawn from the ``focus`` box."""
+                  focus=None, focus_fraction: float = 0.5, device: torch.device | str | None = None) -> Tensor:
+    """``(n, 3)`` states uniform on the (x, y) box × [-π, π); a share drawn from the ``focus`` box. Drawn
+    with the CPU generator ``gen`` (the same states on every device), then moved to ``device``."""
     u = torch.rand(n, 3, generator=gen)
     lo_t = torch.tensor([lo[0], lo[1], -torch.pi])
     hi_t = torch.tensor([hi[0], hi[1], torch.pi])
@@ -59,7 +60,7 @@ def sample_states(n: int, lo: Sequence[float], hi: Sequence[float], gen: torch.G
         x0, x1, y0, y1 = focus
         s[:k, 0] = x0 + u[:k, 0] * (x1 - x0)
         s[:k, 1] = y0 + u[:k, 1] * (y1 - y0)
-    return s
+    return s.to(device) if device is not None else s
 
 
 def near_boundary(s: Tensor, margin, band: float, fraction: float, lo, hi, gen: torch.Generator) -> Tensor:
@@ -69,7 +70,7 @@ def near_boundary(s: Tensor, margin, band: float, fraction: float, lo, hi, gen: 
     if k == 0:
         return s
     with torch.no_grad():
-        pool = sample_states(8 * k, lo, hi, gen)
+        pool = sample_states(8 * k, lo, hi, gen, device=s.device)
         g = margin(pool)
         near = pool[(g >= 0) & (g < band)][:k]
     if len(near):
@@ -81,7 +82,7 @@ def near_boundary(s: Tensor, margin, band: float, fraction: float, lo, hi, gen: 
 def sign_agreement(model: NeuralValue, states: Tensor, reference: Tensor) -> float:
     """Share of ``states`` where ``V_θ ≤ 0`` agrees with ``reference ≤ 0``."""
     with torch.no_grad():
-        v = model(torch.full(states.shape[:-1], model.tau_max), states)
+        v = model(torch.full(states.shape[:-1], model.tau_max, device=states.device), states)
     return float(((v <= 0) == (reference <= 0)).float().mean())
 
 
@@ -95,15 +96,15 @@ def train(model: NeuralValue, dynamics: ControlAffineDynamics, margin: Callable[
     model.margin = margin
     opt = optimizer or torch.optim.Adam(model.parameters(), lr=settings.lr)
     gen = torch.Generator().manual_seed(settings.seed)
-    lo, hi = model.lo.tolist(), model.hi.tolist()
+    lo, hi, device = model.lo.tolist(), model.hi.tolist(), model.lo.device
     history, start = TrainHistory(), time.perf_counter()
     pre = settings.pretrain_steps if pretrain else 0
     ramp = max(1, int((settings.steps - pre) * settings.curriculum_fraction))
     for step in range(settings.steps):
-        s = sample_states(settings.batch, lo, hi, gen, settings.focus, settings.focus_fraction)
+        s = sample_states(settings.batch, lo, hi, gen, settings.focus, settings.focus_fraction, device)
         if settings.band is not None:
             s = near_boundary(s, margin, settings.band, settings.band_fraction, lo, hi, gen)
-        zero = torch.zeros(settings.batch)
+        zero = torch.zeros(settings.batch, device=device)
         boundary = (model(zero, s) - margin(s)).abs().mean()
         if step < pre:
             loss = boundary
@@ -114,7 +115,7 @@ def train(model: NeuralValue, dynamics: ControlAffineDynamics, margin: Callable[
                 progress = min(1.0, (time.perf_counter() - start) / (settings.curriculum_fraction * settings.seconds))
             else:
                 progress = min(1.0, (step - pre + 1) / ramp)
-            tau = torch.rand(settings.batch, generator=gen) * model.tau_max * progress
+            tau = torch.rand(settings.batch, generator=gen).to(device) * model.tau_max * progress
             residual = hji_residual(model, dynamics, margin, tau, s).abs().mean()
             loss = residual + settings.boundary_weight * boundary
         opt.zero_grad(set_to_none=True)

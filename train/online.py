@@ -70,8 +70,8 @@ def calibrate_shift(model: NeuralValue, dynamics: ControlAffineDynamics, margin:
     the network's safe control against its own worst-case disturbance, and ``δ`` is the smallest shift for
     which at most ``false_safe_bound`` of the states with ``V_θ > δ`` reach ``{g ≤ 0}``."""
     gen = torch.Generator().manual_seed(int(seed))
-    s = sample_states(int(samples), model.lo.tolist(), model.hi.tolist(), gen)
-    tau = torch.full((len(s),), model.tau_max)
+    s = sample_states(int(samples), model.lo.tolist(), model.hi.tolist(), gen, device=model.lo.device)
+    tau = torch.full((len(s),), model.tau_max, device=s.device)
     with torch.no_grad():
         v0 = model(tau, s)
     pose, worst = s.clone(), margin(s)

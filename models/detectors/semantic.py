@@ -32,11 +32,12 @@ class SemanticDetector:
         score_threshold: minimum cosine similarity to detect an object.
         min_pixels: ignore objects with fewer visible pixels.
         embedder: an existing :class:`TextEmbedder` to share.
+        device: where the sentence encoder runs (the scores come back on the CPU).
     """
 
     def __init__(self, text_model: str = PACKAGED, score_threshold: float = 0.5, min_pixels: int = 20,
-                 embedder: TextEmbedder | None = None) -> None:
-        self.embedder = embedder or TextEmbedder(text_model)
+                 embedder: TextEmbedder | None = None, device: str | torch.device = "cpu") -> None:
+        self.embedder = embedder or TextEmbedder(text_model, device=device)
         self.score_threshold, self.min_pixels = float(score_threshold), int(min_pixels)
 
     def scores(self, queries: Sequence[str], objects: Sequence[tuple[str, str]]) -> torch.Tensor:

@@ -178,7 +178,7 @@ class Episode:
 
     def _brt_slice(self, theta: float) -> np.ndarray | None:
         s = None if self.backend is None else self.backend.unsafe_slice(theta)
-        return None if s is None else s.numpy()
+        return None if s is None else s.cpu().numpy()
 
     def _brt_image(self):
         layers = [(self._brt_slice(float(self.env.pose[2])), (240, 160, 90))]
@@ -221,7 +221,7 @@ class Episode:
                         self._perceive(t)
                     state = torch.tensor(env.pose, dtype=torch.float32)
                     start = time.perf_counter()
-                    a_nom = self.planner.command(state, self.plan_context)
+                    a_nom = self.planner.command(state, self.plan_context).cpu()
                     filter_start = time.perf_counter()
                     if self.filter is not None:
                         decision = self.filter(state, a_nom)
@@ -271,7 +271,8 @@ class Episode:
         semantic = self.failure & ~self.predictor.physical_source.occupied
         lang = self.method.language
         out = {"method": self.method.name, "scene": self.env.name, "seed": int(self.cfg["seed"]),
-               "env": self.cfg["env"]["name"], "actions_applied": bool(self.env.closed_loop),
+               "env": self.cfg["env"]["name"], "device": str(ex.device(self.cfg)),
+               "actions_applied": bool(self.env.closed_loop),
                "commands": [{"t": t, "text": text if isinstance(text, str) else repr(text)} for t, text in self.commands],
                "command_messages": list(self.predictor.language.messages), "status": status,
                "complete": status == "complete", "steps": len(rows)}

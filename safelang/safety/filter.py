@@ -101,17 +101,17 @@ class HoldCheck:
         """The held arcs ``(B, C, J, 3)`` of actions ``(B, C, 2)`` from states ``(B, 3)`` at the sample times
         (the last one is the successor, at ``dt``)."""
         return self.dynamics.hold(s[:, None, :].expand(*actions.shape[:-1], s.shape[-1]), actions,
-                                  self.times.to(s.dtype))
+                                  self.times.to(s))
 
     def contact(self, margin, arc: Tensor) -> Tensor:
         """Test (A)'s bound ``(B, C)`` [m] on held arcs: the smallest ``g(arc(t_j)) − ‖reach(t_j)‖`` over the
         hold (compare with :attr:`threshold`); NaN is ``-inf``."""
-        return _no_nan((margin(arc) - self._reach.to(arc.dtype)).amin(-1))
+        return _no_nan((margin(arc) - self._reach.to(arc)).amin(-1))
 
     def successor(self, value, arc: Tensor) -> Tensor:
         """Test (B)'s bound ``(B, C)`` [m] on held arcs: the smallest value at the corners of the successor's
         disturbance box (compare with the level); NaN is ``-inf``."""
-        return _no_nan(value(arc[..., -1, None, :] + self.corners.to(arc.dtype)).amin(-1))
+        return _no_nan(value(arc[..., -1, None, :] + self.corners.to(arc)).amin(-1))
 
     def bang_bang_actions(self) -> Tensor:
         """``(6, 2)``: slowest and fastest speed × full left, straight, full right."""

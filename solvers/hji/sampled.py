@@ -15,7 +15,9 @@ test (A), see ``safelang.safety.filter``). At a fixed point every node with ``W 
 hold is contact-free and whose successor box stays above ``level`` — the recursive feasibility the filter
 needs. It is a monotone value iteration from ``V`` (each sweep can only lower values), run on the nodes whose
 value lies in a band around the level (the rest are frozen: far from the level they do not change what the
-filter does), with the interpolation stencils of the successors computed once. After a failure set grows, the previous
+filter does), with the interpolation stencils of the successors computed once. A successor off the grid is
+failure; a node all of whose holds leave the grid gets the lowest value on the grid (finite, so that
+interpolating next to it stays finite). After a failure set grows, the previous
 correction warm-starts the sweeps (``init``).
 """
 from __future__ import annotations
@@ -73,17 +75,18 @@ def sampled_data_value(values: Tensor, grid: Grid, hold: Callable[[Tensor, Tenso
     if len(nodes) == 0:
         return SampledDataResult(values.clone(), 0, 0, 0, 0.0, True, time.perf_counter() - start)
     s = grid.states.reshape(-1, grid.ndim)[nodes]
-    a = actions.to(s.dtype).expand(len(s), *actions.shape)
-    succ = hold(s[:, None, :].expand(len(s), len(actions), s.shape[-1]), a, torch.tensor([dt], dtype=s.dtype))[..., 0, :]
-    points = succ[:, :, None, :] + corners.to(s.dtype)                                   # (N, A, C, n)
+    a = actions.to(s).expand(len(s), *actions.shape)
+    succ = hold(s[:, None, :].expand(len(s), len(actions), s.shape[-1]), a, torch.tensor([dt], dtype=s.dtype, device=s.device))[..., 0, :]
+    points = succ[:, :, None, :] + corners.to(s)                                         # (N, A, C, n)
     index, weight, inside = grid.stencil(points)
     cap = contact(s, a) - threshold + level                                              # (N, A)
     shape = points.shape[:-1]
-    converged, sweeps, ninf = False, 0, torch.tensor(float("-inf"), dtype=w.dtype)
+    floor = float(v0.min())     # off-grid successors are failure; a finite floor keeps interpolation NaN-free
+    converged, sweeps, ninf = False, 0, torch.tensor(float("-inf"), dtype=w.dtype, device=w.device)
     for sweeps in range(1, max_sweeps + 1):
         successor = torch.where(inside, (w[index] * weight).sum(-1), ninf).reshape(shape).amin(-1)
         best = torch.minimum(successor, cap).amax(-1)
-        new = torch.minimum(w[nodes], best)
+        new = torch.minimum(w[nodes], best).clamp(min=floor)      # -inf (every hold leaves the grid) → floor
         decrease = float((w[nodes] - new).max())
         w[nodes] = new
         if decrease < tol:

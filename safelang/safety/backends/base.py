@@ -91,9 +91,10 @@ class MarginQuery:
     by bilinear interpolation; ``-inf`` off the grid and for NaN states (unsafe)."""
 
     def __init__(self, grid: Grid, margin: Tensor) -> None:
-        g = torch.as_tensor(margin, dtype=grid.dtype)
+        g = torch.as_tensor(margin, dtype=grid.dtype).to(grid.device)
         self.margin = g if g.ndim == 2 else g[..., 0]
-        self.plane = Grid(grid.lo[:2], grid.hi[:2], grid.shape[:2], periodic_dims=(), dtype=grid.dtype)
+        self.plane = Grid(grid.lo[:2], grid.hi[:2], grid.shape[:2], periodic_dims=(), dtype=grid.dtype,
+                          device=grid.device)
 
     def __call__(self, s: Tensor) -> Tensor:
         return self.plane.interpolate(self.margin, torch.as_tensor(s)[..., :2], outside=float("-inf"))
@@ -173,24 +174,29 @@ class BackendBase:
     def _guard(self, s: Tensor, v: Tensor) -> Tensor:
         return v if self._expected is None else torch.minimum(v, self._expected(s))
 
+    def _on_grid(self, s: Tensor) -> tuple[Tensor, torch.device]:
+        """States as the grid's dtype on its device, and the device the caller's answer goes back to."""
+        home = s.device if isinstance(s, Tensor) else torch.device("cpu")
+        return torch.as_tensor(s, dtype=self.dtype).to(self.grid.device), home
+
     def value(self, s: Tensor) -> Tensor:
-        s = torch.as_tensor(s, dtype=self.dtype)
+        s, home = self._on_grid(s)
         if not self.ready:
-            return torch.full(s.shape[:-1], float("-inf"), dtype=self.dtype)
-        return self._guard(s, self._raw_value(s))
+            return torch.full(s.shape[:-1], float("-inf"), dtype=self.dtype, device=home)
+        return self._guard(s, self._raw_value(s)).to(home)
 
     def margin(self, s: Tensor) -> Tensor:
         """``g(s)`` of the failure set in force and any expected one (their minimum) [m]."""
-        s = torch.as_tensor(s, dtype=self.dtype)
+        s, home = self._on_grid(s)
         if self._in_force is None:
-            return torch.full(s.shape[:-1], float("-inf"), dtype=self.dtype)
-        return self._guard(s, self._in_force(s))
+            return torch.full(s.shape[:-1], float("-inf"), dtype=self.dtype, device=home)
+        return self._guard(s, self._in_force(s)).to(home)
 
     def gradient(self, s: Tensor) -> Tensor:
-        s = torch.as_tensor(s, dtype=self.dtype)
+        s, home = self._on_grid(s)
         if not self.ready:
-            return torch.full(s.shape, float("nan"), dtype=self.dtype)
-        return self._raw_gradient(s)
+            return torch.full(s.shape, float("nan"), dtype=self.dtype, device=home)
+        return self._raw_gradient(s).to(home)
 
     def safe_control(self, s: Tensor) -> Tensor:
         """The control that maximises the worst-case growth of ``V`` (``argmax_a min_d ∇V·f``)."""

@@ -62,14 +62,14 @@ class NeuralBackend(BackendBase):
             raise ValueError(f"brt.calibration.shift must be auto, true or false, got {shift!r}")
         self.dynamics, self.grid, self.dtype = dynamics, grid, torch.float32
         torch.manual_seed(seed)
-        self.model = NeuralValue(list(grid.lo[:2]), list(grid.hi[:2]), **network)
+        self.model = NeuralValue(list(grid.lo[:2]), list(grid.hi[:2]), **network).to(grid.device)
         self.training = TrainSettings(**{**training, "seed": seed})
         self.finetune, self.calibration = dict(finetune), dict(calibration)
         self.hold, self.level, self.correction_band = hold, float(level), float(correction_band)
         self.result: NeuralResult | None = None
         self.pretrained = bool(checkpoint)
         if checkpoint:                      # weights from `python -m safelang.pretrain`: the first update fine-tunes
-            self.model.load_state_dict(torch.load(checkpoint, map_location="cpu"))
+            self.model.load_state_dict(torch.load(checkpoint, map_location=grid.device))
         self._field: MarginField | None = None
         self._verified: ValueGrid | None = None
 
@@ -95,7 +95,7 @@ class NeuralBackend(BackendBase):
         delta = calibration.delta if shift is True or (shift == "auto" and self.hold is None) else 0.0
         with torch.no_grad():
             states = self.grid.states.reshape(-1, 3)
-            values = torch.cat([model(torch.full((len(chunk),), model.tau_max), chunk) for chunk in states.split(65536)])
+            values = torch.cat([model(torch.full((len(chunk),), model.tau_max, device=chunk.device), chunk) for chunk in states.split(65536)])
         values = torch.minimum(values.reshape(self.grid.shape) - delta, broadcast_margin(margin, self.grid))
         correction = None
         if self.hold is not None:
