@@ -40,11 +40,11 @@ def occupancy() -> np.ndarray:
     return occ
 
 
-def ours(K: int, seed: int = 0, compile: bool = False) -> MPPI:
+def ours(K: int, seed: int = 0, compile: bool = False, device: str | torch.device | None = None) -> MPPI:
     occ = occupancy()
     cost = CostSum([GoalDistance(GOAL), MapCollision(occ, ORIGIN, RES, weight=1e4)])
     return MPPI(DYN, cost, num_samples=K, horizon=T, dt=DT, noise_sigma=SIGMA, noise_mu=MU, temperature=1.0,
-                control_cost=1.0, seed=seed, compile=compile)          # γ = λ, as pytorch_mppi
+                control_cost=1.0, seed=seed, compile=compile, device=device)          # γ = λ, as pytorch_mppi
 
 
 def reference(K: int):

@@ -84,3 +84,35 @@ def test_a_removal_update_is_the_cold_solve_of_the_smaller_set(walled_room):
     fresh.update(small)
     assert report.ok and report.strategy == "cold"
     assert torch.equal(backend.values, fresh.values)
+
+
+def test_an_unverified_value_is_not_published(walled_room, monkeypatch):
+    """The held-action sweeps must reach a fixed point; one sweep does not, and the update fails closed."""
+    import functools
+
+    import safelang.safety.backends.base as base
+
+    cfg, spec, backend, walls = walled_room
+    kept = backend.values.clone()
+    box = Box("new", (2.0, 1.5), (0.4, 0.4), 0.1)
+    new_margin = signed_distance(rasterize(walls + [box], spec), backend.grid, robot_radius=0.18)
+    monkeypatch.setattr(base, "sampled_data_value", functools.partial(base.sampled_data_value, max_sweeps=1))
+    report = backend.update(new_margin)
+    assert not report.ok and "fixed point" in report.error and torch.equal(backend.values, kept)
+    monkeypatch.undo()
+    assert backend.update(new_margin).ok
+
+
+def test_a_free_grid_edge_gets_a_finite_verified_value():
+    """Nodes whose every hold leaves the grid are failure with a finite value (an open edge, as in a recorded
+    map): -inf there used to turn their neighbours' interpolation into NaN and every update was rejected."""
+    grid = Grid([0.0, 0.0, -math.pi], [2.0, 1.5, math.pi], (21, 16, 12))
+    margin = torch.full((21, 16), 0.5)
+    margin[:3] = -0.1
+    from safelang.safety.filter import HoldCheck
+
+    dyn = Unicycle3D(0.0, 0.5, 1.0, 0.1)
+    backend = GridBackend(dyn, grid, hold=HoldCheck(dyn, 0.1, 8, 0.04), level=0.1)
+    report = backend.update(margin)
+    assert report.ok, report.error
+    assert torch.isfinite(backend.values).all() and float(backend.value(torch.tensor([1.0, 0.75, 0.0]))) > 0.1

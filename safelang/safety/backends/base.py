@@ -225,11 +225,15 @@ def correct_for_hold(values: Tensor, grid: Grid, dynamics, hold, level: float, b
                      init: Tensor | None = None) -> SampledDataResult:
     """``values`` lowered to the value of the held-action game for the filter's ``hold`` (a
     :class:`~safelang.safety.filter.HoldCheck`) and ``level``, on the nodes with ``0 < V ≤ level + band``
-    (:func:`solvers.hji.sampled.sampled_data_value`); ``margin`` is the failure margin the values are for."""
+    (:func:`solvers.hji.sampled.sampled_data_value`); ``margin`` is the failure margin the values are for.
+    Raises when the sweeps do not reach a fixed point (the update then fails closed: it is not published)."""
     g = MarginQuery(grid, margin)
     floor = float(values.min())
     result = sampled_data_value(values, grid, dynamics.hold, hold.bang_bang_actions(), hold.dt, hold.corners,
                                 lambda s, a: hold.contact(g, hold.arc(s, a)).clamp(min=floor), hold.threshold, level,
                                 band=(0.0, level + band), init=init)
+    if not result.converged:        # not a fixed point: nothing certifies the filter on these values
+        raise RuntimeError(f"the held-action verification did not reach a fixed point in {result.sweeps} sweeps; "
+                           f"the value is not published")
     result.values = result.values.clamp(min=floor)
     return result
