@@ -1,7 +1,9 @@
-"""Checks a resolved run configuration: every enumerated value is one of the options the code registers
-(the registries next to the code that uses them feed :data:`CHOICES`), numbers are in range, files exist."""
+"""Checks a resolved run configuration against one schema (:data:`SCHEMA`): every key is known, every
+enumerated value is one of the options the code registers (the registries next to the code that uses them),
+numbers are in range, the solver's and trainer's settings build, files exist — each failure one line."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, Mapping
 
 from safelang import experiments as ex
@@ -10,23 +12,6 @@ from safelang.runtime.workers import CLOCKS
 from safelang.safety.filter import MODES
 from safelang.sim import available_scenes
 from safelang.sim.robot import CAMERAS
-
-CHOICES: dict[str, tuple[str, ...]] = {
-    "env.name": ex.ENVS,
-    "method.planner_map": ex.PLANNER_MAPS,
-    "brt.backend": ex.BACKENDS,
-    "detector.name": ex.DETECTORS,
-    "perception.region": REGIONS,
-    "perception.mapping": ex.MAPPINGS,
-    "latency.clock": CLOCKS,
-    "filter.mode": MODES,
-    "sim.disturbance": ex.SIM_DISTURBANCES,
-    "sim.camera": tuple(sorted(CAMERAS)),
-}
-
-POSITIVE = ["sim.dt", "sim.max_time", "map.resolution", "perception.period", "planner.num_samples",
-            "planner.horizon", "brt.theta_cells"]
-
 
 def compose(*overrides: str) -> dict:
     """The resolved configuration (a plain nested dict) of ``configs/main.yaml`` with Hydra ``overrides``,
@@ -44,26 +29,224 @@ class ConfigError(ValueError):
     """A bad configuration value; the message is one line naming the key and what is allowed."""
 
 
-def _get(cfg: Mapping[str, Any], dotted: str):
+@dataclass(frozen=True)
+class Rule:
+    """What one configuration key may hold: a ``kind`` (``number``, ``integer``, ``flag``, ``choice``,
+    ``text``, ``pair``, ``numbers``) with its bounds or options; ``optional`` allows ``null``; ``required``
+    keys must be present (the others belong to one group option, e.g. ``brt.settings`` to ``brt=grid``)."""
+
+    kind: str
+    lo: float | None = None
+    hi: float | None = None
+    strict: bool = False                    # lo is exclusive
+    options: tuple = ()
+    optional: bool = False
+    required: bool = True
+
+    def check(self, key: str, value) -> None:
+        if value is None and self.optional:
+            return
+        bad = f"{key}={value!r}"
+        if self.kind == "choice":
+            if value not in self.options:
+                raise ConfigError(f"{bad}: choose from {', '.join(map(str, self.options))}")
+        elif self.kind == "flag":
+            if not isinstance(value, bool):
+                raise ConfigError(f"{bad}: must be true or false")
+        elif self.kind == "text":
+            if not isinstance(value, str) or not value:
+                raise ConfigError(f"{bad}: must be a non-empty string")
+        elif self.kind in ("pair", "numbers"):
+            if not isinstance(value, (list, tuple)) or (self.kind == "pair" and len(value) != 2) or not value \
+                    or not all(_is_number(x) and self._in_range(x) for x in value):
+                what = "two numbers [v, omega]" if self.kind == "pair" else "a list of numbers"
+                raise ConfigError(f"{bad}: {what}{self._range()}")
+        else:
+            if not _is_number(value) or (self.kind == "integer" and not isinstance(value, int)):
+                raise ConfigError(f"{bad}: must be {'an integer' if self.kind == 'integer' else 'a number'}"
+                                  f"{self._range()}")
+            if not self._in_range(value):
+                raise ConfigError(f"{bad}: must be {self._range().strip()}")
+
+    def _in_range(self, x) -> bool:
+        return not ((self.lo is not None and (x <= self.lo if self.strict else x < self.lo))
+                    or (self.hi is not None and x > self.hi))
+
+    def _range(self) -> str:
+        parts = ([f"{'>' if self.strict else '>='} {self.lo}"] if self.lo is not None else []) + \
+                ([f"<= {self.hi}"] if self.hi is not None else [])
+        return (" " + " and ".join(parts)) if parts else ""
+
+
+def _is_number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and x == x
+
+
+def number(lo=None, hi=None, strict=False, **kw) -> Rule:
+    return Rule("number", lo, hi, strict, **kw)
+
+
+def positive(**kw) -> Rule:
+    return Rule("number", 0, strict=True, **kw)
+
+
+def integer(lo=None, hi=None, **kw) -> Rule:
+    return Rule("integer", lo, hi, **kw)
+
+
+def choice(options, **kw) -> Rule:
+    return Rule("choice", options=tuple(options), **kw)
+
+
+FLAG, TEXT = Rule("flag"), Rule("text")
+NEURAL = dict(required=False)                  # keys of brt=neural only
+
+SCHEMA: dict[str, Rule] = {
+    "seed": integer(0), "device": Rule("device"), "scene": Rule("scene"), "commands": Rule("commands"),
+    "command_t": number(0, required=False),
+    "env.name": choice(ex.ENVS), "env.path": Rule("text", optional=True, required=False),
+    "method.name": TEXT, "method.language": FLAG, "method.filtered": FLAG, "method.planner_map": choice(ex.PLANNER_MAPS),
+    "output.tensorboard": FLAG, "output.profile": FLAG, "output.progress": FLAG,
+    "robot.v_min": number(), "robot.v_max": number(), "robot.w_max": number(0), "robot.d_max": number(0),
+    "robot.radius": positive(optional=True),
+    "sim.dt": positive(), "sim.max_time": positive(), "sim.goal_tolerance": number(0), "sim.tilt": number(),
+    "sim.stop_on_collision": FLAG, "sim.disturbance": choice(ex.SIM_DISTURBANCES),
+    "sim.camera": choice(sorted(CAMERAS)),
+    "map.resolution": positive(),
+    "perception.period": positive(), "perception.region": choice(REGIONS), "perception.mapping": choice(ex.MAPPINGS),
+    "perception.tau_dist": positive(),
+    "detector.name": choice(ex.DETECTORS), "detector.score_threshold": number(0, 1),
+    "detector.model": Rule("text", required=False), "detector.text_model": Rule("text", required=False),
+    "latency.clock": choice(CLOCKS), "latency.detector": number(0), "latency.brt": number(0),
+    "latency.timeout": positive(optional=True),
+    "filter.mode": choice(MODES), "filter.level": positive(), "filter.reserve": number(0, required=False),
+    "filter.substeps": integer(2, required=False), "filter.candidates": integer(2, required=False),
+    "planner.num_samples": integer(1), "planner.horizon": integer(1), "planner.temperature": positive(),
+    "planner.control_cost": number(0), "planner.noise_sigma": Rule("pair", 0, strict=True),
+    "planner.noise_mu": Rule("pair", optional=True), "planner.smoothing": Rule("numbers", optional=True),
+    "planner.cost": Rule("costs"),
+    "brt.backend": choice(ex.BACKENDS), "brt.theta_cells": integer(1),
+    "brt.checkpoint": Rule("text", optional=True, required=False),
+    "brt.sampled_data.enabled": Rule("flag", required=False),
+    "brt.sampled_data.band": number(0, required=False),
+    "brt.settings": Rule("dataclass", required=False),
+    "brt.network.hidden": integer(1, **NEURAL), "brt.network.layers": integer(1, **NEURAL),
+    "brt.network.omega": positive(**NEURAL), "brt.network.tau_max": positive(**NEURAL),
+    "brt.network.scale": positive(**NEURAL),
+    "brt.training": Rule("dataclass", required=False),
+    "brt.finetune.steps": integer(1, **NEURAL), "brt.finetune.seconds": positive(optional=True, **NEURAL),
+    "brt.finetune.focus_fraction": number(0, 1, **NEURAL),
+    "brt.calibration.samples": integer(1, **NEURAL), "brt.calibration.horizon": positive(**NEURAL),
+    "brt.calibration.false_safe_bound": number(0, 1, **NEURAL),
+    "brt.calibration.shift": choice(("auto", True, False), **NEURAL),
+    "brt.calibration.dt": positive(**NEURAL), "brt.calibration.seed": integer(0, **NEURAL),
+}
+"""Every configuration key and what it may hold. A key that is not here (or under a ``dataclass`` /
+``costs`` entry, whose fields come from the code's own settings classes) is an error; so is a ``required``
+key that is missing. Cross-key rules (speeds, the sound filter level, files) follow in :func:`validate`."""
+
+FIELDS: dict[str, Rule] = {
+    "brt.settings.convergence": choice(("band", "global")),
+    "brt.settings.time_order": choice((1, 2, 3)), "brt.settings.margin_cap": positive(optional=True),
+    "brt.training.steps": integer(1), "brt.training.pretrain_steps": integer(0), "brt.training.batch": integer(1),
+    "brt.training.lr": positive(), "brt.training.boundary_weight": number(0),
+}
+"""Rules for fields of the ``dataclass`` entries beyond their type (the class's own checks run after)."""
+
+CHOICES: dict[str, tuple] = {key: rule.options for key, rule in SCHEMA.items() if rule.kind == "choice" and rule.required}
+"""The enumerated keys every run has, with the options the code registers next to where it uses them."""
+
+
+def _leaves(cfg: Mapping[str, Any], prefix: str = ""):
+    """``(dotted key, value)`` of ``cfg``, not descending into SCHEMA entries (dicts held whole)."""
+    for k, v in cfg.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping) and key not in SCHEMA:
+            yield from _leaves(v, key + ".")
+        else:
+            yield key, v
+
+
+def _lookup(cfg: Mapping[str, Any], dotted: str):
     node = cfg
     for part in dotted.split("."):
         if not isinstance(node, Mapping) or part not in node:
-            raise ConfigError(f"{dotted}: missing from the configuration")
+            return _MISSING
         node = node[part]
     return node
 
 
-def _number(cfg, key: str, lo: float | None = None, hi: float | None = None, strict_lo: bool = False,
-            optional: bool = False) -> None:
-    value = _get(cfg, key)
-    if value is None and optional:
-        return
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or value != value:
-        raise ConfigError(f"{key}={value!r}: must be a number")
-    if lo is not None and (value <= lo if strict_lo else value < lo):
-        raise ConfigError(f"{key}={value!r}: must be {'>' if strict_lo else '>='} {lo}")
-    if hi is not None and value > hi:
-        raise ConfigError(f"{key}={value!r}: must be <= {hi}")
+_MISSING = object()
+
+
+def _get(cfg: Mapping[str, Any], dotted: str):
+    value = _lookup(cfg, dotted)
+    if value is _MISSING:
+        raise ConfigError(f"{dotted}: missing from the configuration")
+    return value
+
+
+def _unknown(key: str) -> ConfigError:
+    import difflib
+
+    close = difflib.get_close_matches(key, list(SCHEMA), n=1)
+    return ConfigError(f"{key}: not a configuration key{f' (did you mean {close[0]}?)' if close else ''}")
+
+
+def _dataclass_fields(key: str, value, cls) -> None:
+    """A mapping of ``cls``'s fields (e.g. brt.settings → SolverSettings), checked by building it."""
+    import dataclasses
+
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{key}={value!r}: must be a mapping of {cls.__name__} fields")
+    names = {f.name for f in dataclasses.fields(cls)}
+    for name in value:
+        if name not in names:
+            raise ConfigError(f"{key}.{name}: not a configuration key (the fields are {', '.join(sorted(names))})")
+    for f in dataclasses.fields(cls):
+        if f.name not in value:
+            continue
+        field_key, v = f"{key}.{f.name}", value[f.name]
+        if field_key == "brt.settings.scheme":
+            from solvers.hji.derivatives import SCHEMES
+
+            choice(sorted(SCHEMES)).check(field_key, v)
+        elif field_key in FIELDS:
+            FIELDS[field_key].check(field_key, v)
+        elif f.type in ("float", "int", "float | None", "bool") and v is not None:
+            rule = FLAG if f.type == "bool" else integer() if f.type == "int" else number()
+            rule.check(field_key, v)
+    try:
+        cls(**value)
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"{key}: {' '.join(str(e).split())}") from None
+
+
+def _costs(value) -> None:
+    import inspect
+
+    from solvers.costs import TERMS
+
+    if not isinstance(value, Mapping) or not value:
+        raise ConfigError(f"planner.cost={value!r}: a mapping of cost terms ({', '.join(sorted(TERMS))})")
+    for term, params in value.items():
+        if term not in TERMS:
+            raise ConfigError(f"planner.cost.{term}: unknown cost term; choose from {', '.join(sorted(TERMS))}")
+        accepted = [n for n in inspect.signature(TERMS[term].__init__).parameters if n != "self"]
+        for name, v in (params or {}).items():
+            if name not in accepted:
+                raise ConfigError(f"planner.cost.{term}.{name}: not a parameter of the {term} term "
+                                  f"(it takes {', '.join(accepted)})")
+            if name == "weight":
+                number(0).check(f"planner.cost.{term}.weight", v)
+
+
+def _commands(value) -> None:
+    for c in value or []:
+        if not isinstance(c, Mapping) or "t" not in c or "text" not in c:
+            raise ConfigError(f"commands: each entry is {{t: seconds, text: '...'}}, got {c!r}")
+        if not _is_number(c["t"]) or not c["t"] >= 0:
+            raise ConfigError(f"commands: t={c['t']!r} must be a time >= 0 s")
 
 
 def _scene(cfg) -> None:
@@ -84,55 +267,38 @@ def _scene(cfg) -> None:
         raise ConfigError(f"scene={scene!r}: {' '.join(str(e).split())}") from None
 
 
+def _check(cfg, key: str, rule: Rule, value) -> None:
+    from solvers.hji.solver import SolverSettings
+    from train.deepreach import TrainSettings
+
+    special = {"device": lambda: _device(cfg), "scene": lambda: None if _get(cfg, "env.name") == "sequence" else _scene(cfg),
+               "commands": lambda: _commands(value), "costs": lambda: _costs(value),
+               "dataclass": lambda: _dataclass_fields(key, value, SolverSettings if key == "brt.settings" else TrainSettings)}
+    if rule.kind in special:
+        special[rule.kind]()
+    else:
+        rule.check(key, value)
+
+
 def validate(cfg: Mapping[str, Any]) -> None:
-    """Raise :class:`ConfigError` on the first bad value."""
+    """Raise :class:`ConfigError` (one line) on the first unknown key, missing key or bad value."""
+    for key, _ in _leaves({k: v for k, v in cfg.items() if k != "hydra"}):
+        if key not in SCHEMA:
+            raise _unknown(key)
+    for key, rule in SCHEMA.items():
+        value = _lookup(cfg, key)
+        if value is _MISSING:
+            if rule.required:
+                raise ConfigError(f"{key}: missing from the configuration")
+            continue
+        _check(cfg, key, rule, value)
     if _get(cfg, "env.name") == "sequence":
         _sequence(cfg)
-    else:
-        _scene(cfg)
-    seed = cfg.get("seed")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ConfigError(f"seed={seed!r}: must be a non-negative integer")
-    _device(cfg)
-    name = _get(cfg, "method.name")
-    if not isinstance(name, str) or not name:
-        raise ConfigError(f"method.name={name!r}: a method needs a name")
-    for key, allowed in CHOICES.items():
-        value = _get(cfg, key)
-        if value not in allowed:
-            raise ConfigError(f"{key}={value!r}: choose from {', '.join(allowed)}")
-    for key in POSITIVE:
-        _number(cfg, key, 0, strict_lo=True)
-    for key in ("robot.v_min", "robot.v_max"):
-        _number(cfg, key)
-    for key in ("robot.w_max", "robot.d_max", "latency.detector", "latency.brt", "sim.goal_tolerance"):
-        _number(cfg, key, 0)
-    _number(cfg, "robot.radius", 0, strict_lo=True, optional=True)
-    for key in ("method.language", "method.filtered"):
-        if not isinstance(_get(cfg, key), bool):
-            raise ConfigError(f"{key}={_get(cfg, key)!r}: must be true or false")
-    _number(cfg, "latency.timeout", 0, strict_lo=True, optional=True)
-    _number(cfg, "planner.temperature", 0, strict_lo=True)
-    _number(cfg, "detector.score_threshold", 0, 1)
     r = _get(cfg, "robot")
     if not r["v_min"] <= r["v_max"]:
         raise ConfigError(f"robot.v_min={r['v_min']} exceeds robot.v_max={r['v_max']}")
-    sigma = _get(cfg, "planner.noise_sigma")
-    if not isinstance(sigma, (list, tuple)) or len(sigma) != 2 or not all(
-            isinstance(x, (int, float)) and not isinstance(x, bool) and x > 0 for x in sigma):
-        raise ConfigError(f"planner.noise_sigma={sigma!r}: two positive standard deviations [v, omega]")
-    from solvers.costs import TERMS
-
-    for term in _get(cfg, "planner.cost") or {}:
-        if term not in TERMS:
-            raise ConfigError(f"planner.cost.{term}: unknown cost term; choose from {', '.join(sorted(TERMS))}")
     _brt(cfg)
     _filter(cfg)
-    for c in cfg.get("commands") or []:
-        if not isinstance(c, Mapping) or "t" not in c or "text" not in c:
-            raise ConfigError(f"commands: each entry is {{t: seconds, text: '...'}}, got {c!r}")
-        if isinstance(c["t"], bool) or not isinstance(c["t"], (int, float)) or not c["t"] >= 0:
-            raise ConfigError(f"commands: t={c['t']!r} must be a time >= 0 s")
 
 
 def _device(cfg) -> None:
@@ -150,17 +316,7 @@ def _device(cfg) -> None:
 def _brt(cfg) -> None:
     from pathlib import Path
 
-    b = _get(cfg, "brt")
-    if b["backend"] == "grid":
-        from solvers.hji.derivatives import SCHEMES
-
-        scheme = _get(cfg, "brt.settings.scheme")
-        if scheme not in SCHEMES:
-            raise ConfigError(f"brt.settings.scheme={scheme!r}: choose from {', '.join(sorted(SCHEMES))}")
-        for key in ("cfl", "tol", "max_tau", "check_every"):
-            _number(cfg, f"brt.settings.{key}", 0, strict_lo=True)
-        _number(cfg, "brt.settings.margin_cap", 0, strict_lo=True, optional=True)
-    checkpoint = b.get("checkpoint")
+    checkpoint = _get(cfg, "brt").get("checkpoint")
     if checkpoint is not None and not Path(str(checkpoint)).expanduser().is_file():
         raise ConfigError(f"brt.checkpoint={checkpoint!r}: no such file (write one with `python -m safelang.pretrain brt=neural`)")
 
@@ -182,13 +338,6 @@ def _sequence(cfg) -> None:
 
 
 def _filter(cfg) -> None:
-    _number(cfg, "filter.level", 0, strict_lo=True)
-    if "reserve" in cfg["filter"]:
-        _number(cfg, "filter.reserve", 0)
-    for key in ("filter.substeps", "filter.candidates"):
-        value = cfg["filter"].get(key.split(".")[1])
-        if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 2):
-            raise ConfigError(f"{key}={value!r}: must be an integer >= 2")
     try:
         minimum = ex.filter_minimum_level(cfg)
     except ValueError as e:

@@ -18,20 +18,31 @@ def cli(*args, timeout=120, env=None):
 
 
 @pytest.mark.parametrize("override,message", [
-    ("seed=1.5", "seed=1.5: must be a non-negative integer"),
-    ("seed=abc", "seed='abc': must be a non-negative integer"),
+    ("seed=1.5", "seed=1.5: must be an integer >= 0"),
+    ("seed=abc", "seed='abc': must be an integer >= 0"),
     ("brt=neural brt.checkpoint=/nonexistent/neural_value.pt",
      "brt.checkpoint='/nonexistent/neural_value.pt': no such file"),
     ("brt.settings.scheme=weno7", "brt.settings.scheme='weno7': choose from"),
     ("filter.level=-5", "filter.level=-5: must be > 0"),
     ("planner.temperature=0", "planner.temperature=0: must be > 0"),
-    ("detector.score_threshold=7", "detector.score_threshold=7: must be <= 1"),
+    ("detector.score_threshold=7", "detector.score_threshold=7: must be >= 0 and <= 1"),
     ("latency.brt=-1", "latency.brt=-1: must be >= 0"),
     ("robot.d_max=-0.1", "robot.d_max=-0.1: must be >= 0"),
-    ("planner.noise_sigma=[0.5]", "planner.noise_sigma=[0.5]: two positive"),
+    ("planner.noise_sigma=[0.5]", "planner.noise_sigma=[0.5]: two numbers [v, omega] > 0"),
     ("+planner.cost.teleport={weight:1}", "planner.cost.teleport: unknown cost term"),
     ("filter.substeps=1.5", "filter.substeps=1.5: must be an integer"),
     ("scene=nowhere", "scene='nowhere': choose from"),
+    ("brt.settings.cfl=2", "brt.settings: cfl must be in (0, 1], got 2"),
+    ("brt.settings.convergence=fast", "brt.settings.convergence='fast': choose from band, global"),
+    ("brt=neural brt.training.lr=0", "brt.training.lr=0: must be > 0"),
+    ("brt=neural brt.calibration.shift=maybe", "brt.calibration.shift='maybe': choose from auto, True, False"),
+    ("planner.cost.goal.weight=-1", "planner.cost.goal.weight=-1: must be >= 0"),
+    ("+planner.cost.goal.speed=1", "planner.cost.goal.speed: not a parameter of the goal term"),
+    ("planner.smoothing=[a]", "planner.smoothing=['a']: a list of numbers"),
+    ("output.profile=sometimes", "output.profile='sometimes': must be true or false"),
+    ("+filter.levle=0.2", "filter.levle: not a configuration key (did you mean filter.level?)"),
+    ("+brt.settings.weno=5", "brt.settings.weno: not a configuration key"),
+    ("+speed=3", "speed: not a configuration key"),
 ])
 def test_bad_config_values_get_one_line_errors(override, message):
     with pytest.raises(ConfigError) as err:
@@ -39,7 +50,28 @@ def test_bad_config_values_get_one_line_errors(override, message):
     assert message in str(err.value) and "\n" not in str(err.value)
 
 
-@pytest.mark.parametrize("override,message", [("seed=1.5", "error: seed=1.5: must be a non-negative integer"),
+def test_every_shipped_config_and_group_option_validates():
+    """The schema knows every key the shipped files use (an unknown key is an error, so a new key without a
+    rule fails here)."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "configs"
+    for path in sorted((root / "config").glob("*.yaml")):
+        if path.stem != "sim_base":
+            validate(compose(f"config={path.stem}"))
+    for group in ("brt", "detector", "method", "planner"):
+        for path in sorted((root / group).glob("*.yaml")):
+            validate(compose(f"{group}={path.stem}"))
+
+
+def test_a_missing_required_key_is_named():
+    cfg = compose()
+    del cfg["filter"]["level"]
+    with pytest.raises(ConfigError, match="filter.level: missing from the configuration"):
+        validate(cfg)
+
+
+@pytest.mark.parametrize("override,message", [("seed=1.5", "error: seed=1.5: must be an integer >= 0"),
                                               ("brt=neural brt.checkpoint=/nonexistent.pt", "error: brt.checkpoint=")])
 def test_the_cli_turns_bad_values_into_exit_code_2(override, message):
     proc = cli(*override.split())
