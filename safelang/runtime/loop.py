@@ -38,8 +38,11 @@ class Episode:
     replaces the configured environment (:func:`safelang.experiments.make_env`)."""
 
     def __init__(self, cfg, out_dir: str | Path, env: Env | None = None) -> None:
+        self._created = time.perf_counter()
         self.cfg, self.out = cfg, Path(out_dir)
         self.method = ex.method(cfg)
+        self.setup_s: float | None = None        # building the episode and its first value [s]
+        self.wall_s: float | None = None         # the episode loop alone [s]
         self.env = ex.make_env(cfg) if env is None else env
         self.spec = self.env.spec
         self.truth = self.env.ground_truth()
@@ -203,6 +206,7 @@ class Episode:
             if self.realtime:
                 self._listen_stdin()
             wall_start = time.perf_counter()
+            self.setup_s = wall_start - self._created
             with _progress(max_steps, progress) as bar:
                 for step in range(max_steps):
                     if env.done:                  # a replay ran out of data
@@ -258,6 +262,8 @@ class Episode:
             status = f"failed: {type(e).__name__}: {e}"
             raise
         finally:
+            if self.setup_s is not None:
+                self.wall_s = time.perf_counter() - wall_start
             results = self._results(rows, reached, t_goal, status)
             writer.results(results)
             writer.close()
@@ -275,7 +281,8 @@ class Episode:
                "actions_applied": bool(self.env.closed_loop),
                "commands": [{"t": t, "text": text if isinstance(text, str) else repr(text)} for t, text in self.commands],
                "command_messages": list(self.predictor.language.messages), "status": status,
-               "complete": status == "complete", "steps": len(rows)}
+               "complete": status == "complete", "steps": len(rows), "setup_s": self.setup_s, "wall_s": self.wall_s,
+               "real_time_factor": None if not self.wall_s or not rows else (rows[-1]["t"] + self.env.dt) / self.wall_s}
         out.update(summarize(rows, self.env.goal, reached, t_goal, self.method.filtered, self.env.dt))
         out.update({"brt_update_s": self.log["brt_update_s"], "detector_s": self.log["detector_s"],
                     "value_updates": self.log["value_updates"],
