@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import sys
 import time
 from collections import deque
 from pathlib import Path
@@ -77,18 +78,22 @@ class Episode:
         self.max_staleness = 0.0
         self.realtime = lat["clock"] == "realtime"
         self._typed: list[str] = []             # commands typed on stdin (realtime mode)
+        self.command_stream = sys.stdin         # where realtime mode reads commands, a line each
 
     def _listen_stdin(self) -> None:
-        """Realtime mode: every line typed on stdin is a language command, given when it arrives."""
-        import sys
+        """Realtime mode: every line on :attr:`command_stream` (stdin: typed or piped) is a language command,
+        given when it arrives."""
         import threading
 
         def read():
-            for line in sys.stdin:
-                if line.strip():
-                    self._typed.append(line.strip())
+            try:
+                for line in self.command_stream:
+                    if line.strip():
+                        self._typed.append(line.strip())
+            except (OSError, ValueError):       # closed, or not readable (e.g. under a test runner)
+                log.info("stdin is not readable: no typed commands")
 
-        if sys.stdin is not None and sys.stdin.isatty():
+        if self.command_stream is not None:
             threading.Thread(target=read, daemon=True, name="stdin-commands").start()
 
     def _plan_context(self, physical: np.ndarray):

@@ -1,0 +1,67 @@
+"""Short closed-loop episodes of the set-ups the other tests do not drive: disturbances, depth mapping, box
+regions, the household and hardware configs, a collision that ends the episode, commands read from stdin."""
+import io
+
+import pytest
+
+from safelang.config import compose as compose_config
+from safelang.run import run
+from safelang.runtime.loop import Episode
+
+FAST = ["map.resolution=0.1", "brt.theta_cells=24", "planner.num_samples=512", "output.tensorboard=false",
+        "output.progress=false"]
+
+
+def compose(*overrides):
+    return compose_config(*FAST, *overrides)
+
+
+@pytest.mark.parametrize("config,disturbance", [("sim_hallway", "adversarial"), ("household", "uniform")])
+def test_the_filter_keeps_the_robot_out_under_disturbance(config, disturbance, tmp_path):
+    results = run(compose(f"config={config}", f"sim.disturbance={disturbance}", "sim.max_time=6"), tmp_path)
+    assert results["complete"] and not results["collided"] and results["filter_active_frac"] > 0
+    assert all(c["min_clearance_m"] > 0 for c in results["constraints"])     # every named constraint kept
+
+
+def test_depth_mapping_builds_the_walls_from_the_camera(tmp_path):
+    results = run(compose("config=sim_hallway", "method=safe_slam", "perception.mapping=depth", "sim.max_time=3"),
+                  tmp_path)
+    assert results["complete"] and not results["collided"]
+    assert results["inferred_failure"]["cells"] > 50 and results["inferred_failure"]["semantic_cells"] == 0
+
+
+def test_box_regions_cover_at_least_the_masks(tmp_path):
+    mask = run(compose("config=sim_hallway", "sim.max_time=2"), tmp_path / "mask")
+    box = run(compose("config=sim_hallway", "perception.region=box", "sim.max_time=2"), tmp_path / "box")
+    assert box["inferred_failure"]["semantic_cells"] >= mask["inferred_failure"]["semantic_cells"] > 0
+    assert box["area_ratio"] >= mask["area_ratio"]
+
+
+def test_the_hardware_config_runs_with_its_camera_speeds_and_level(tmp_path):
+    results = run(compose("config=hardware", "sim.max_time=3"), tmp_path)
+    assert results["complete"] and not results["collided"]
+    assert results["filter_level"]["level_m"] == 0.15
+    assert max(u["requested_t"] for u in results["value_updates"]) >= 0
+
+
+def test_a_collision_ends_the_episode_when_asked(tmp_path):
+    """plan_slam without its collision cost drives straight at the goal, through a box in the way."""
+    scene = tmp_path / "blocked.yaml"
+    scene.write_text("name: blocked\nroom: {size: [5, 3]}\nfurniture:\n  - {name: crate, label: crate, center: [2.5, 1.5], "
+                     "size: [0.6, 1.2], height: 0.5}\nstart: [0.8, 1.5, 0]\ngoal: [4.2, 1.5]\n")
+    results = run(compose(f"scene={scene}", "method=plan_slam", "planner.cost.collision.weight=0", "sim.max_time=10"),
+                  tmp_path / "run")
+    assert results["collided"] and results["complete"] and not results["reached_goal"]
+    assert results["steps"] < 100                                     # it stopped at the crate
+    go_on = run(compose(f"scene={scene}", "method=plan_slam", "planner.cost.collision.weight=0", "sim.max_time=10",
+                        "sim.stop_on_collision=false"), tmp_path / "on")
+    assert go_on["collided"] and go_on["steps"] > results["steps"]
+
+
+def test_commands_typed_on_stdin_are_given_in_realtime(tmp_path):
+    cfg = compose("config=sim_hallway", "latency.clock=realtime", "commands=[]", "sim.max_time=2")
+    episode = Episode(cfg, tmp_path)
+    episode.command_stream = io.StringIO("Avoid the rug\n\n")
+    results = episode.run()
+    assert [c["text"] for c in results["commands"]] == ["Avoid the rug"]
+    assert [c["query"] for c in results["constraints"]] == ["rug"]
