@@ -59,7 +59,7 @@ def test_a_collision_ends_the_episode_when_asked(tmp_path):
 
 
 def test_commands_typed_on_stdin_are_given_in_realtime(tmp_path):
-    cfg = compose("config=sim_hallway", "latency.clock=realtime", "commands=[]", "sim.max_time=2")
+    cfg = compose("config=sim_hallway", "method=plan_lang", "latency.clock=realtime", "commands=[]", "sim.max_time=2")
     episode = Episode(cfg, tmp_path)
     episode.command_stream = io.StringIO("Avoid the rug\n\n")
     results = episode.run()
