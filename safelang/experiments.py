@@ -28,6 +28,7 @@ from safelang.safety.filter import HoldCheck, SafetyFilter, discretisation_error
 from safelang.sim.robot import ROBOT_RADIUS
 from solvers.costs import PlanContext, build_cost, cost_map
 from solvers.dynamics import Unicycle3D
+from solvers.geodesic import cost_to_go, reachable
 from solvers.grid import signed_distance
 from solvers.mppi import MPPI
 
@@ -164,9 +165,19 @@ def make_planner(cfg) -> MPPI:
 
 
 def plan_context(goal, occupied: np.ndarray, spec: MapSpec, radius: float) -> PlanContext:
-    """What the planner avoids and aims for: the ``occupied`` map ``(W, H)`` inflated by ``radius`` [m]."""
-    return PlanContext(goal=tuple(float(g) for g in goal), occupancy=cost_map(inflated(occupied, spec, radius)),
+    """What the planner avoids and aims for: the ``occupied`` map ``(W, H)`` inflated by ``radius`` [m], and
+    the path length to the goal through its free cells (``inf`` where none reaches it)."""
+    occupancy = inflated(occupied, spec, radius)
+    goal = tuple(float(g) for g in goal)
+    distance = cost_to_go(occupancy > 0, goal, spec.origin, spec.resolution)
+    return PlanContext(goal=goal, occupancy=cost_map(occupancy), cost_to_go=torch.from_numpy(distance),
                        origin=spec.origin, resolution=spec.resolution)
+
+
+def goal_reachable(context: PlanContext, pose, radius: float) -> bool:
+    """Whether a safe path to the goal exists from ``pose`` in the context's map: a cell with a finite
+    cost-to-go within ``radius`` [m] (the robot's own cell may lie on an inflated rim)."""
+    return reachable(context.cost_to_go.numpy(), pose[:2], context.origin, context.resolution, search=radius)
 
 
 def margin_error(cfg) -> float:

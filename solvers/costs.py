@@ -22,12 +22,14 @@ Cost = Callable[..., Tensor]
 
 @dataclass(frozen=True)
 class PlanContext:
-    """What one planning call knows besides the rollout: the ``goal`` ``(2,)`` or ``(B, 2)`` [m] and the cost
-    map ``occupancy`` ``(W, H)`` in [0, 1] (state order, cell ``(0, 0)``'s corner at ``origin`` [m],
-    ``resolution`` [m/cell]); ``None`` leaves a term's own."""
+    """What one planning call knows besides the rollout: the ``goal`` ``(2,)`` or ``(B, 2)`` [m], the cost
+    map ``occupancy`` ``(W, H)`` in [0, 1] and the ``cost_to_go`` ``(W, H)`` [m] to the goal through free
+    cells (:func:`solvers.geodesic.cost_to_go`, ``inf`` where no path exists) — both in state order, cell ``(0, 0)``'s corner at ``origin`` [m], ``resolution`` [m/cell]; ``None`` leaves a
+    term's own."""
 
     goal: Tensor | Sequence[float] | None = None
     occupancy: Tensor | None = None
+    cost_to_go: Tensor | None = None
     origin: tuple[float, float] = (0.0, 0.0)
     resolution: float = 1.0
 
@@ -67,6 +69,32 @@ class TerminalGoal:
     def __call__(self, states: Tensor, actions: Tensor, context: PlanContext | None = None) -> Tensor:
         p = states[..., -1:, :2]
         return self.weight * (p - _goal_tensor(_goal(self.goal, context), p)).norm(dim=-1).squeeze(-1)
+
+
+def finite_cost_to_go(distance: Tensor, resolution: float) -> Tensor:
+    """A cost-to-go map for interpolation: unreachable and occupied cells (``inf``) get the largest finite
+    value plus the map's diagonal [m], so they rank behind every reachable cell and interpolate finitely."""
+    finite = torch.isfinite(distance)
+    top = distance[finite].max() if finite.any() else distance.new_zeros(())
+    return torch.where(finite, distance, top + resolution * float(np.hypot(*distance.shape)))
+
+
+class GoalCostToGo:
+    """``weight · Σ_{t=1..T} D(p_t)`` with ``D`` the context's cost-to-go map (bilinear): the path length to
+    the goal around the obstacles, so a rollout that heads for a dead end costs what the way out costs.
+    Without a map in the context it is :class:`GoalDistance` (the Euclidean distance)."""
+
+    def __init__(self, goal=None, weight: float = 1.0) -> None:
+        self.goal, self.weight = goal, float(weight)
+        self._euclidean = GoalDistance(goal, weight)
+
+    def __call__(self, states: Tensor, actions: Tensor, context: PlanContext | None = None) -> Tensor:
+        if context is None or context.cost_to_go is None:
+            return self._euclidean(states, actions, context)
+        p = states[..., 1:, :2]
+        d = finite_cost_to_go(context.cost_to_go.to(device=p.device, dtype=p.dtype), context.resolution)
+        outside = float(d.max())
+        return self.weight * bilinear_lookup(d, context.origin, context.resolution, p, outside=outside).sum(-1)
 
 
 class ControlEffort:
@@ -159,8 +187,8 @@ class CostSum:
         return total
 
 
-TERMS: dict[str, type] = {"goal": GoalDistance, "terminal": TerminalGoal, "control": ControlEffort,
-                          "collision": MapCollision}
+TERMS: dict[str, type] = {"goal": GoalDistance, "cost_to_go": GoalCostToGo, "terminal": TerminalGoal,
+                          "control": ControlEffort, "collision": MapCollision}
 
 
 def build_cost(spec: Mapping[str, Mapping | None], **shared) -> CostSum:

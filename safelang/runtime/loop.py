@@ -56,6 +56,7 @@ class Episode:
         # planner_map=slam gives safe_lang a language-blind planner, so the filter alone adds the constraints
         self.planner = ex.make_planner(cfg)
         self.plan_context = self._plan_context(self.predictor.physical_source.occupied)
+        self.goal_reachable, self.reachability = True, []     # the latest verdict and its changes
         self.backend = ex.make_backend(cfg, self.spec) if self.method.filtered or cfg["sim"]["disturbance"] == "adversarial" else None
         self.filter = ex.make_filter(cfg, self.backend) if self.method.filtered else None
         lat = cfg["latency"]
@@ -99,6 +100,15 @@ class Episode:
     def _plan_context(self, physical: np.ndarray):
         occupied = self.failure if self.method.planner_map == "inferred" else physical
         return ex.plan_context(self.env.goal, occupied, self.spec, self.radius)
+
+    def _check_reachable(self, t: float) -> None:
+        """Log (and keep for results.json) when the planner's map stops or starts to hold a path to the goal."""
+        now = ex.goal_reachable(self.plan_context, self.env.pose, self.radius)
+        if now != self.goal_reachable:
+            self.reachability.append({"t": t, "goal_reachable": now})
+            (log.info if now else log.warning)("t=%.1f s: %s", t, "a path to the goal exists again" if now else
+                                               "no safe path to the goal in the current failure set")
+        self.goal_reachable = now
 
     # --- the slow parts --------------------------------------------------------------------------------
     def _margin(self, failure: np.ndarray) -> torch.Tensor:
@@ -152,6 +162,7 @@ class Episode:
                     writer.scalar("update/changed_cells", changed, step)
                     writer.image("map/failure_set", map_image(self.spec, [(self.failure, (60, 60, 220))]), step)
                     self.plan_context = self._plan_context(update.physical)
+                    self._check_reachable(t)
                     if self.method.filtered:
                         self._request_brt(t)
         done = self.brt_worker.poll(t)
@@ -205,6 +216,7 @@ class Episode:
         try:
             obs = env.reset(cfg["seed"])
             self.initial_value()
+            self._check_reachable(env.t)
             if sim["disturbance"] == "adversarial" and self.backend is not None:     # the value's worst case (sim)
                 env.disturbance = lambda pose: self.backend.worst_disturbance(
                     torch.tensor(pose, dtype=torch.float32)).numpy()
@@ -303,6 +315,7 @@ class Episode:
                     "constraints": [{**c.as_dict(), "min_clearance_m": None if self.truth_check is None
                                      else self.truth_check.min_clearance.get(i)}
                                     for i, c in enumerate(self.predictor.language.constraints)],
+                    "goal_reachable": self.goal_reachable, "goal_reachability_changes": self.reachability,
                     "errors": self.log["errors"]})
         return out
 

@@ -1,0 +1,73 @@
+"""The planner's cost-to-go: path lengths around obstacles, unreachable goals, and an MPPI that leaves a dead
+end the Euclidean cost keeps it in."""
+import math
+
+import numpy as np
+import torch
+
+from solvers.costs import CostSum, GoalCostToGo, GoalDistance, MapCollision, PlanContext, cost_map
+from solvers.dynamics import Unicycle3D
+from solvers.geodesic import cost_to_go, reachable
+from solvers.mppi import MPPI
+
+RES = 0.1
+
+
+def _trap() -> np.ndarray:
+    """An 8 × 6 m room (0.1 m cells) with a U-shaped trap open towards the start, the goal behind it."""
+    occ = np.zeros((80, 60), bool)
+    occ[:, :2] = occ[:, -2:] = occ[:2] = occ[-2:] = True
+    occ[45:48, 15:45] = True          # the trap's back wall, between start and goal
+    occ[30:48, 15:18] = True          # its sides, open towards -x
+    occ[30:48, 42:45] = True
+    return occ
+
+
+def test_path_lengths_go_around_walls_and_are_infinite_where_nothing_reaches():
+    occ = _trap()
+    goal = (7.0, 3.0)
+    d = cost_to_go(occ, goal, (0.0, 0.0), RES)
+    assert d[70, 30] == 0.0 and np.isinf(d[occ]).all()
+    xs, ys = (np.arange(80) + 0.5) * RES, (np.arange(60) + 0.5) * RES
+    euclid = np.hypot(xs[:, None] - 7.05, ys[None, :] - 3.05)
+    free = np.isfinite(d)
+    assert (d[free] >= euclid[free] - 1e-4).all()                     # never shorter than the straight line
+    assert (d[free] <= 1.09 * euclid[free] + 2 * RES)[euclid[free] < 0.8].all()   # chamfer: ≤ 8 % longer
+    inside = d[40, 30]                                                 # in the trap, the goal 3 m straight ahead
+    assert inside > euclid[40, 30] + 2.0                               # must leave the trap and go round
+    for i, j in [(10, 30), (40, 30), (60, 5)]:                        # it falls along a free path
+        nbrs = [d[i + a, j + b] for a in (-1, 0, 1) for b in (-1, 0, 1) if (a, b) != (0, 0)]
+        assert min(nbrs) < d[i, j]
+    closed = occ.copy()
+    closed[60:63, 20:41] = closed[60:78, 20:23] = closed[60:78, 38:41] = closed[75:78, 20:41] = True   # a box round the goal
+    d_closed = cost_to_go(closed, goal, (0.0, 0.0), RES)
+    assert not reachable(d_closed, (1.0, 3.0), (0.0, 0.0), RES, search=0.2)
+    assert reachable(d_closed, (7.0, 3.1), (0.0, 0.0), RES) and reachable(d, (1.0, 3.0), (0.0, 0.0), RES)
+
+
+def _drive(cost, context, steps=160):
+    dyn = Unicycle3D(0.0, 1.0, 1.5, 0.0)
+    planner = MPPI(dyn, cost, num_samples=512, horizon=30, dt=0.1, noise_sigma=(0.5, 1.0), seed=0)
+    s = torch.tensor([3.6, 3.0, 0.0])
+    for _ in range(steps):
+        a = planner.command(s, context)
+        s = dyn.hold(s, a, torch.tensor([0.1]))[0]
+        if math.hypot(s[0] - 7.0, s[1] - 3.0) < 0.3:
+            return True, s
+    return False, s
+
+
+def test_mppi_with_the_cost_to_go_leaves_a_dead_end_the_euclidean_cost_keeps_it_in():
+    occ = _trap()
+    occ_map = cost_map(occ)
+    context = PlanContext(goal=(7.0, 3.0), occupancy=occ_map, cost_to_go=torch.from_numpy(cost_to_go(occ, (7.0, 3.0),
+                          (0.0, 0.0), RES)), resolution=RES)
+    collision = MapCollision(weight=1e4)
+    reached, _ = _drive(CostSum([GoalCostToGo(weight=1.0), collision]), context)
+    assert reached
+    stuck, s = _drive(CostSum([GoalDistance(weight=1.0), collision]), context)
+    assert not stuck and 3.0 < float(s[0]) < 4.8 and 1.8 < float(s[1]) < 4.2     # still in the trap
+    euclidean = GoalCostToGo(weight=1.0)                               # no map in the context: Euclidean
+    states = torch.rand(4, 31, 3) * 5
+    assert torch.allclose(euclidean(states, None, PlanContext(goal=(7.0, 3.0))),
+                          GoalDistance(weight=1.0)(states, None, PlanContext(goal=(7.0, 3.0))))
