@@ -7,5 +7,5 @@ temperature: 1.0
 control_cost: 0.015         # gamma of the u^T Sigma^-1 eps term (Nav2's default)
 smoothing: null             # odd Savitzky-Golay window, e.g. 5
 cost:
-  goal: {weight: 1.0}           # the paper's cost to goal
+  cost_to_go: {weight: 1.0}     # path length to the goal around F̂ (goal: the paper's Euclidean distance)
   collision: {weight: 1.0e4}    # high penalty inside mapped obstacles (inflated by the robot radius)
