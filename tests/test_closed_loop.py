@@ -75,6 +75,10 @@ def test_run_folder_holds_every_output(hallway_safe_lang):
     assert results["device"].startswith("cuda" if torch.cuda.is_available() else "cpu")        # device=auto
     simulated = results["steps"] * 0.1
     assert results["real_time_factor"] == pytest.approx(simulated / results["wall_s"], rel=1e-6)
+    split = results["timing_s"]
+    assert set(split) == {"render", "perception", "value_updates", "planner", "filter", "physics", "other"}
+    assert sum(split.values()) == pytest.approx(results["wall_s"], rel=1e-6)
+    assert all(split[k] > 0 for k in ("render", "perception", "value_updates", "planner", "filter", "physics"))
 
 
 def test_tensorboard_events_are_real(tmp_path):

@@ -23,6 +23,9 @@ from safelang.telemetry import RunWriter, detections_image, map_image, plot_run
 
 log = logging.getLogger(__name__)
 
+TIMED = ("render", "perception", "value_updates", "planner", "filter", "physics")
+"""The phases of the loop's wall time in results.json ``timing_s`` (``other``: the rest: logging, metrics)."""
+
 
 def _progress(total: int, enabled: bool):
     if not enabled:
@@ -43,6 +46,7 @@ class Episode:
         self.cfg, self.out = cfg, Path(out_dir)
         self.method = ex.method(cfg)
         self.setup_s: float | None = None        # building the episode and its first value [s]
+        self.timing = dict.fromkeys(TIMED, 0.0)  # loop wall time per phase [s]
         self.wall_s: float | None = None         # the episode loop alone [s]
         self.env = ex.make_env(cfg) if env is None else env
         self.spec = self.env.spec
@@ -101,6 +105,21 @@ class Episode:
         occupied = self.failure if self.method.planner_map == "inferred" else physical
         return ex.plan_context(self.env.goal, occupied, self.spec, self.radius)
 
+    def _timing_split(self) -> dict[str, float] | None:
+        """The loop's wall time by phase [s], ``other`` the remainder (``None`` before the loop ran)."""
+        if self.wall_s is None:
+            return None
+        return {**self.timing, "other": max(0.0, self.wall_s - sum(self.timing.values()))}
+
+    @contextlib.contextmanager
+    def _timed(self, phase: str):
+        """Add the wall time of the block to :attr:`timing` [s] (results.json ``timing_s``)."""
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.timing[phase] += time.perf_counter() - start
+
     def _check_reachable(self, t: float) -> None:
         """Log (and keep for results.json) when the planner's map stops or starts to hold a path to the goal."""
         now = ex.goal_reachable(self.plan_context, self.env.pose, self.radius)
@@ -133,7 +152,8 @@ class Episode:
             return
         self.brt_pending = False
         self._brt_version = len(self._failure_times) - 1
-        self.brt_worker.submit(t, self.backend.compute, margin)
+        with self._timed("value_updates"):
+            self.brt_worker.submit(t, self.backend.compute, margin)
 
     def staleness(self, t: float) -> float:
         """How long the value in force has been older than the failure set [s] (0 when it is current or
@@ -173,7 +193,8 @@ class Episode:
             try:
                 if done.error is not None:
                     raise done.error
-                self.backend.publish(done.value)
+                with self._timed("value_updates"):
+                    self.backend.publish(done.value)
                 self._value_version = self._brt_version
                 record.update(published_t=t, strategy=done.value.strategy)
                 self.log["brt_update_s"].append(done.seconds)
@@ -190,10 +211,12 @@ class Episode:
     def _perceive(self, t: float) -> None:
         if self.detector_worker.busy:
             return
-        obs = self.env.render()
+        with self._timed("render"):
+            obs = self.env.render()
         self._perceived = obs
-        self.detector_worker.submit(t, self.predictor.observe, obs, segmentation=obs.segmentation,
-                                    objects=self.env.objects)
+        with self._timed("perception"):
+            self.detector_worker.submit(t, self.predictor.observe, obs, segmentation=obs.segmentation,
+                                        objects=self.env.objects)
 
     def _brt_slice(self, theta: float) -> np.ndarray | None:
         s = None if self.backend is None else self.backend.unsafe_slice(theta)
@@ -224,6 +247,7 @@ class Episode:
                 self._listen_stdin()
             wall_start = time.perf_counter()
             self.setup_s = wall_start - self._created
+            self.timing = dict.fromkeys(TIMED, 0.0)
             with _progress(max_steps, progress) as bar:
                 for step in range(max_steps):
                     if env.done:                  # a replay ran out of data
@@ -242,10 +266,12 @@ class Episode:
                         self._perceive(t)
                     state = torch.tensor(env.pose, dtype=torch.float32)
                     start = time.perf_counter()
-                    a_nom = self.planner.command(state, self.plan_context).cpu()
+                    with self._timed("planner"):
+                        a_nom = self.planner.command(state, self.plan_context).cpu()
                     filter_start = time.perf_counter()
                     if self.filter is not None:
-                        decision = self.filter(state, a_nom)
+                        with self._timed("filter"):
+                            decision = self.filter(state, a_nom)
                         action, active, value = decision.action, bool(decision.active), float(decision.value)
                     else:
                         action, active = a_nom, False
@@ -262,7 +288,8 @@ class Episode:
                     self.max_staleness = max(self.max_staleness, row["value_staleness_s"])
                     rows.append(row)
                     writer.step(step, row)
-                    obs = env.step(action.numpy())
+                    with self._timed("physics"):
+                        obs = env.step(action.numpy())
                     if bar is not None:
                         bar.update(1)
                     if np.linalg.norm(env.pose[:2] - np.asarray(env.goal)) <= sim["goal_tolerance"] and not reached:
@@ -281,6 +308,8 @@ class Episode:
         finally:
             if self.setup_s is not None:
                 self.wall_s = time.perf_counter() - wall_start
+                for phase, seconds in self._timing_split().items():
+                    writer.scalar(f"timing/{phase}_s", seconds, len(rows))
             results = self._results(rows, reached, t_goal, status)
             writer.results(results)
             writer.close()
@@ -315,6 +344,7 @@ class Episode:
                     "constraints": [{**c.as_dict(), "min_clearance_m": None if self.truth_check is None
                                      else self.truth_check.min_clearance.get(i)}
                                     for i, c in enumerate(self.predictor.language.constraints)],
+                    "timing_s": self._timing_split(),
                     "goal_reachable": self.goal_reachable, "goal_reachability_changes": self.reachability,
                     "errors": self.log["errors"]})
         return out
