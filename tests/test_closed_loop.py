@@ -164,9 +164,12 @@ def test_neural_backend_runs_an_episode(tmp_path):
 def test_the_filter_alone_enforces_language_constraints_for_a_blind_planner(tmp_path):
     """safe_lang with a planner that only knows the mapped obstacles: the filter keeps it off the rug."""
     # the config's own grid and sample count: with a planner pushing into the rug, the coarser test grid's
-    # more conservative tube leaves the robot circling in the lower corridor until the time runs out
+    # more conservative tube leaves the robot circling in the lower corridor until the time runs out. The
+    # Euclidean goal cost: a blind planner's cost-to-go leads through the rug and pins the robot against the
+    # least-restrictive filter (a deadlock the paper's method avoids by planning on the inferred F̂)
     results = run(compose("config=sim_hallway", "method=safe_lang", "method.planner_map=slam", "brt.theta_cells=36",
-                          "planner.num_samples=1024"), tmp_path)
+                          "planner.num_samples=1024", "~planner.cost.cost_to_go", "+planner.cost.goal={weight:1.0}"),
+                  tmp_path)
     assert results["reached_goal"] and results["abides"] and not results["collided"]
     assert results["filter_active_frac"] > 0.2
 

@@ -1,5 +1,5 @@
-"""Short closed-loop episodes of the set-ups the other tests do not drive: disturbances, depth mapping, box
-regions, the household and hardware configs, a collision that ends the episode, commands read from stdin."""
+"""Short closed-loop episodes of the set-ups the other tests do not drive: the adversarial disturbance, depth
+mapping, box regions, the hardware config, a collision that ends the episode, commands read from stdin."""
 import io
 
 import pytest
@@ -16,9 +16,9 @@ def compose(*overrides):
     return compose_config(*FAST, *overrides)
 
 
-@pytest.mark.parametrize("config,disturbance", [("sim_hallway", "adversarial"), ("household", "uniform")])
-def test_the_filter_keeps_the_robot_out_under_disturbance(config, disturbance, tmp_path):
-    results = run(compose(f"config={config}", f"sim.disturbance={disturbance}", "sim.max_time=6"), tmp_path)
+def test_the_filter_keeps_the_robot_out_under_the_values_worst_disturbance(tmp_path):
+    """(The uniform disturbance is the simulator's own: tests/test_sim.py.)"""
+    results = run(compose("config=sim_hallway", "sim.disturbance=adversarial", "sim.max_time=5"), tmp_path)
     assert results["complete"] and not results["collided"] and results["filter_active_frac"] > 0
     assert all(c["min_clearance_m"] > 0 for c in results["constraints"])     # every named constraint kept
 
@@ -30,18 +30,18 @@ def test_depth_mapping_builds_the_walls_from_the_camera(tmp_path):
     assert results["inferred_failure"]["cells"] > 50 and results["inferred_failure"]["semantic_cells"] == 0
 
 
-def test_box_regions_cover_at_least_the_masks(tmp_path):
-    mask = run(compose("config=sim_hallway", "sim.max_time=2"), tmp_path / "mask")
-    box = run(compose("config=sim_hallway", "perception.region=box", "sim.max_time=2"), tmp_path / "box")
-    assert box["inferred_failure"]["semantic_cells"] >= mask["inferred_failure"]["semantic_cells"] > 0
-    assert box["area_ratio"] >= mask["area_ratio"]
+def test_box_regions_in_the_loop_cover_the_rug(tmp_path):
+    """The paper's box regions: the detection's whole box is projected, so F̂ covers more than the rug
+    (region=mask and box compared on the same frames: tests/test_perception.py)."""
+    box = run(compose("config=sim_hallway", "perception.region=box", "sim.max_time=3"), tmp_path)
+    assert box["complete"] and not box["collided"] and box["abides"]
+    assert box["inferred_failure"]["semantic_cells"] > 0 and box["area_ratio"] > 0.5     # 3 s: part of it seen
 
 
 def test_the_hardware_config_runs_with_its_camera_speeds_and_level(tmp_path):
     results = run(compose("config=hardware", "sim.max_time=3"), tmp_path)
     assert results["complete"] and not results["collided"]
-    assert results["filter_level"]["level_m"] == 0.15
-    assert max(u["requested_t"] for u in results["value_updates"]) >= 0
+    assert results["filter_level"]["level_m"] == 0.15 and results["steps"] == 30
 
 
 def test_a_collision_ends_the_episode_when_asked(tmp_path):
@@ -49,12 +49,13 @@ def test_a_collision_ends_the_episode_when_asked(tmp_path):
     scene = tmp_path / "blocked.yaml"
     scene.write_text("name: blocked\nroom: {size: [5, 3]}\nfurniture:\n  - {name: crate, label: crate, center: [2.5, 1.5], "
                      "size: [0.6, 1.2], height: 0.5}\nstart: [0.8, 1.5, 0]\ngoal: [4.2, 1.5]\n")
-    results = run(compose(f"scene={scene}", "method=plan_slam", "planner.cost.collision.weight=0", "sim.max_time=10"),
-                  tmp_path / "run")
+    euclidean = ["~planner.cost.cost_to_go", "+planner.cost.goal={weight:1.0}"]       # the cost-to-go goes round
+    results = run(compose(f"scene={scene}", "method=plan_slam", "planner.cost.collision.weight=0", "sim.max_time=10",
+                          *euclidean), tmp_path / "run")
     assert results["collided"] and results["complete"] and not results["reached_goal"]
     assert results["steps"] < 100                                     # it stopped at the crate
     go_on = run(compose(f"scene={scene}", "method=plan_slam", "planner.cost.collision.weight=0", "sim.max_time=10",
-                        "sim.stop_on_collision=false"), tmp_path / "on")
+                        "sim.stop_on_collision=false", *euclidean), tmp_path / "on")
     assert go_on["collided"] and go_on["steps"] > results["steps"]
 
 
