@@ -2,8 +2,6 @@
 mapping, box regions, the hardware config, a collision that ends the episode, commands read from stdin."""
 import io
 
-import pytest
-
 from safelang.config import compose as compose_config
 from safelang.run import run
 from safelang.runtime.loop import Episode
