@@ -78,7 +78,7 @@ def deployed(config: str) -> list[dict]:
         with torch.no_grad():
             raw = torch.cat([r.model(torch.full((len(c),), r.model.tau_max), c) for c in states.split(65536)])
         raw = torch.minimum(raw.reshape(neural.grid.shape), r.margin[..., None] if r.margin.ndim == 2 else r.margin)
-        ref = grid.values
+        ref = grid.value(states).reshape(neural.grid.shape)        # the grid's value at the network's nodes
         corr = r.correction
         rows.append({"config": config, "phase": phase, "neural_update_s": n_report.seconds,
                      "grid_update_s": g_report.seconds, "strategy": n_report.strategy,
