@@ -36,7 +36,7 @@ def walled_room():
     from safelang.maps import MapSpec, rasterize
     from safelang.sim.scenes import Box
 
-    cfg = compose("config=sim_hallway", "brt.theta_cells=24", "output.tensorboard=false")
+    cfg = compose("config=sim_hallway", "brt.theta_cells=16", "output.tensorboard=false")
     spec = MapSpec.covering((0.0, 0.0), (4.0, 3.0), 0.1)
     backend = ex.make_backend(cfg, spec)
     walls = [Box("w", (2.0, 0.05), (4.0, 0.1), 1.0), Box("e", (2.0, 2.95), (4.0, 0.1), 1.0),

@@ -117,3 +117,97 @@ def test_closest_mode_takes_the_certified_action_nearest_the_nominal(walled_room
     # the replacement is itself certified: contact-free and above the level at its successor
     contact, successor = closest.certify(s[None], near.action[None, None])
     assert float(contact) > closest.threshold and float(successor) > closest.level
+
+
+class _Field:
+    """A stand-in value backend: margin and value are given functions of the state ``(..., 3)``, so the
+    filter's decision law is tested exactly, away from any solver."""
+
+    ready = True
+
+    def __init__(self, margin, value):
+        self._margin, self._value = margin, value
+
+    def margin(self, s):
+        return self._margin(s)
+
+    def value(self, s):
+        return self._value(s)
+
+    def gradient(self, s):
+        return torch.full_like(s, float("nan"))           # no gradient: the optimal candidate drops out
+
+
+def test_the_nominal_passes_only_when_both_bounds_are_strictly_exceeded():
+    """(A) ``contact > threshold`` and (B) ``successor > level``: a hold that only reaches either bound is
+    rejected (no disturbance here, so the bounds are the field's values exactly)."""
+    dyn = Unicycle3D(0.1, 1.0, 1.0, 0.0)
+    probe = SafetyFilter(_Field(lambda s: s[..., 0], lambda s: s[..., 0]), dyn, level=0.2, margin_error=0.04)
+    threshold, level = probe.threshold, probe.level
+    s, nominal = torch.tensor([1.0, 1.0, 0.0]), torch.tensor([0.5, 0.0])
+
+    def decide(margin, value):
+        field = _Field(lambda x: torch.full(x.shape[:-1], margin), lambda x: torch.full(x.shape[:-1], value))
+        return SafetyFilter(field, dyn, level=0.2, margin_error=0.04)(s, nominal)
+
+    assert not decide(threshold + 1e-3, level + 1e-3).active
+    assert decide(threshold, level + 1e-3).active                 # contact only reaches the threshold
+    assert decide(threshold + 1e-3, level).active                 # the successor only reaches the level
+
+
+def test_an_action_that_only_reaches_the_contact_threshold_does_not_pass():
+    """Every candidate's contact bound equals the threshold: none passes (A), so ``closest`` may not return
+    the nearest one — it escapes along the value (here: east, the fastest straight action)."""
+    dyn = Unicycle3D(0.1, 1.0, 1.0, 0.0)
+    probe = SafetyFilter(_Field(lambda s: s[..., 0], lambda s: s[..., 0]), dyn, level=0.2, margin_error=0.04)
+    field = _Field(lambda s: torch.full(s.shape[:-1], probe.threshold), lambda s: s[..., 0] + 1.0)
+    filt = SafetyFilter(field, dyn, level=0.2, margin_error=0.04, mode="closest")
+    d = filt(torch.tensor([1.0, 1.0, 0.0]), torch.tensor([0.1, 0.0]))
+    assert d.active and torch.allclose(d.action, torch.tensor([1.0, 0.0]), atol=1e-6)
+
+
+def test_the_threshold_includes_the_margin_error_and_the_level_may_equal_the_sound_minimum():
+    dyn = Unicycle3D(0.1, 1.0, 1.0, 0.1)
+    field = _Field(lambda s: s[..., 0], lambda s: s[..., 0])
+    exact = SafetyFilter(field, dyn, level=0.2, margin_error=0.0)
+    raster = SafetyFilter(field, dyn, level=0.2, margin_error=0.04)
+    assert raster.threshold == pytest.approx(exact.threshold + 0.04)
+    assert raster.minimum_level == pytest.approx(exact.minimum_level + 0.04)
+    assert SafetyFilter(field, dyn, level=raster.minimum_level, margin_error=0.04).level == raster.minimum_level
+    with pytest.raises(ValueError, match=r"filter level 0\.050 m is below the sound minimum"):
+        SafetyFilter(field, dyn, level=0.05, margin_error=0.04)
+    with pytest.raises(ValueError, match="filter mode must be one of switch, closest, got 'nearest'"):
+        SafetyFilter(field, dyn, mode="nearest")
+
+
+def test_defaults_and_the_candidate_lattice():
+    """The documented defaults (level 0.1 m, 11 × 11 candidates, 8 samples per hold), and the lattice is the
+    full product of the control axes as (v, ω) rows."""
+    dyn = Unicycle3D(0.1, 1.0, 1.0, 0.1)
+    filt = SafetyFilter(_Field(lambda s: s[..., 0], lambda s: s[..., 0]), dyn, margin_error=0.01)
+    assert filt.level == 0.1 and filt.mode == "switch" and filt.dt == 0.1 and filt.reserve == 0.02
+    assert filt.check.times.numel() == 8 and filt._lattice.shape == (121, 2)
+    v, w = torch.linspace(0.1, 1.0, 11), torch.linspace(-1.0, 1.0, 11)
+    expected = {(round(float(a), 5), round(float(b), 5)) for a in v for b in w}
+    assert {(round(float(a), 5), round(float(b), 5)) for a, b in filt._lattice} == expected
+
+
+@pytest.mark.parametrize("v_range, expected", [((0.1, 1.0), 0.1), ((0.0, 1.0), 0.0), ((-0.5, 1.0), 0.0),
+                                                ((-1.0, -0.2), -0.2)])
+def test_the_fallback_is_the_admissible_action_nearest_standstill(v_range, expected):
+    dyn = Unicycle3D(*v_range, 1.0, 0.1)
+    filt = SafetyFilter(_Field(lambda s: s[..., 0], lambda s: s[..., 0]), dyn, level=0.5)
+    assert torch.equal(filt.fallback(), torch.tensor([expected, 0.0]))
+
+
+def test_decisions_are_float32_whatever_the_input_and_fail_closed_before_a_value_exists():
+    dyn = Unicycle3D(0.1, 1.0, 1.0, 0.1)
+    field = _Field(lambda s: torch.full(s.shape[:-1], 5.0), lambda s: torch.full(s.shape[:-1], 5.0))
+    filt = SafetyFilter(field, dyn, margin_error=0.01)
+    pose = np.array([1.0, 1.0, 0.3])                              # the simulator's float64 pose
+    d = filt(pose, np.array([0.5, 0.2]))
+    assert not d.active and d.action.dtype == torch.float32 and torch.allclose(d.action, torch.tensor([0.5, 0.2]))
+    field.ready = False
+    d = filt(torch.tensor([[1.0, 1.0, 0.0]] * 2, dtype=torch.float64), torch.tensor([[0.5, 0.2]] * 2))
+    assert d.active.dtype == torch.bool and d.active.all() and d.value.shape == (2,)
+    assert torch.isneginf(d.value).all() and torch.equal(d.action, filt.fallback().expand(2, 2))

@@ -164,9 +164,10 @@ class SafetyFilter:
         self._lattice = torch.stack(torch.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(axes))
 
     def fallback(self) -> Tensor:
-        """The most conservative action when nothing is known: slowest speed, no turn."""
+        """The most conservative action when nothing is known: the admissible action nearest zero (the
+        slowest speed, forward or reverse, and no turn)."""
         lo, hi = self.dynamics.control_lo.float(), self.dynamics.control_hi.float()
-        return torch.where((lo <= 0) & (hi >= 0), torch.zeros_like(lo), lo)
+        return torch.maximum(torch.minimum(torch.zeros_like(lo), hi), lo)
 
     def certify(self, s: Tensor, actions: Tensor) -> tuple[Tensor, Tensor]:
         """``(contact, successor)`` bounds ``(B, C)`` of holding actions ``(B, C, 2)`` from states ``(B, 3)``
@@ -195,8 +196,8 @@ class SafetyFilter:
     def _safe_action(self, s: Tensor, a_nom: Tensor) -> Tensor:
         """The replacement for rejected nominal actions (module docstring), ``(R, 2)``."""
         fallback = self.fallback().expand(len(s), -1)
+        # a non-finite optimum (no gradient off the grid) certifies to -inf and is never chosen
         optimal = self.dynamics.optimal_control(s, self.backend.gradient(s))
-        optimal = torch.where(torch.isfinite(optimal).all(-1, keepdim=True), optimal, fallback)
         cand = torch.cat([self._lattice.expand(len(s), -1, -1), optimal[:, None], fallback[:, None]], 1)
         contact, successor = self.certify(s, cand)
         passes = contact > self.threshold
