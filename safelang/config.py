@@ -127,6 +127,7 @@ SCHEMA: dict[str, Rule] = {
     "planner.cost": Rule("costs"),
     "brt.backend": choice(ex.BACKENDS), "brt.theta_cells": integer(1),
     "brt.checkpoint": Rule("text", optional=True, required=False),
+    "brt.cache": Rule("text", optional=True, required=False),
     "brt.sampled_data.enabled": Rule("flag", required=False),
     "brt.sampled_data.band": number(0, required=False),
     "brt.settings": Rule("dataclass", required=False),

@@ -24,6 +24,7 @@ from safelang.maps import MapSpec, rasterize
 from safelang.perception.mapping import FloorPlan, OccupancyMapper
 from safelang.perception.predictor import ConstraintPredictor
 from safelang.safety.backends import GridBackend, NeuralBackend, ValueBackend
+from safelang.safety.backends.cache import ValueCache
 from safelang.safety.filter import HoldCheck, SafetyFilter, discretisation_error
 from safelang.sim.robot import ROBOT_RADIUS
 from solvers.costs import PlanContext, build_cost, cost_map
@@ -124,8 +125,9 @@ def make_backend(cfg, spec: MapSpec) -> ValueBackend:
     sampled = b.get("sampled_data") or {}
     hold = hold_check(cfg) if sampled.get("enabled", True) else None
     if b["backend"] == "grid":
+        cache = ValueCache(b["cache"]) if b.get("cache") else None
         return GridBackend(reach_dynamics(cfg), grid, hold=hold, level=cfg["filter"]["level"],
-                           correction_band=float(sampled.get("band", 0.3)), **dict(b["settings"]))
+                           correction_band=float(sampled.get("band", 0.3)), cache=cache, **dict(b["settings"]))
     return NeuralBackend(reach_dynamics(cfg), grid, dict(b["network"]), dict(b["training"]), dict(b["finetune"]),
                          dict(b["calibration"]), seed=int(cfg["seed"]), checkpoint=b.get("checkpoint"), hold=hold,
                          level=cfg["filter"]["level"], correction_band=float(sampled.get("band", float("inf"))))

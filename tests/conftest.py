@@ -18,6 +18,20 @@ from solvers.grid import Grid, signed_distance  # noqa: E402
 torch.set_num_threads(max(1, min(2, torch.get_num_threads())))
 
 
+@pytest.fixture(scope="session", autouse=True)
+def value_cache(tmp_path_factory):
+    """A fresh value cache per test session (shared by its tests and their subprocesses): never the user's,
+    and never one carried over from another session (a mutation run's sessions must each solve)."""
+    path = tmp_path_factory.mktemp("value-cache")
+    old = os.environ.get("SAFELANG_CACHE")
+    os.environ["SAFELANG_CACHE"] = str(path)
+    yield path
+    if old is None:
+        os.environ.pop("SAFELANG_CACHE", None)
+    else:
+        os.environ["SAFELANG_CACHE"] = old
+
+
 @pytest.fixture(scope="session")
 def small_room():
     """The benchmark room at 0.2 m cells: (grid, occupancy, margin) for fast solver tests."""

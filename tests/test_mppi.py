@@ -163,6 +163,18 @@ def test_noise_mean_shifts_the_update_when_costs_do_not_discriminate():
     assert abs(float(centred.command(torch.zeros(3))[1])) < 0.03
 
 
+def test_the_control_cost_tilts_the_update_toward_zero_by_gamma_over_lambda():
+    """With a constant cost, MPPI's control cost ``γ Σ_t uᵀ Σ⁻¹ ε_t`` reweights Gaussian noise so that its
+    weighted mean is ``−(γ/λ) u``: a nominal u = 0.5 becomes 0.5 (1 − γ/λ) (exponential tilting)."""
+    flat = lambda s, a: torch.zeros(a.shape[:-2])
+    for gamma in (0.0, 0.1):
+        planner = MPPI(DYN, flat, num_samples=4096, horizon=5, noise_sigma=(0.2, 0.2), temperature=1.0,
+                       control_cost=gamma, seed=3)
+        planner.U = torch.full((1, 5, 2), 0.5)
+        action = planner.command(torch.zeros(3))
+        torch.testing.assert_close(action, torch.full((2,), 0.5 * (1 - gamma)), atol=0.015, rtol=0)
+
+
 def test_compiled_mppi_plans_like_eager():
     cost = build_cost({"goal": {"weight": 1.0}, "collision": {"weight": 1e4}}, goal=(6.0, 4.0), occupancy=wall_map(),
                       origin=ORIGIN, resolution=RES)

@@ -109,3 +109,4 @@ def test_margins_are_broadcast_capped_and_checked(tiny):
         solver.solve(g_old, init=SolveResult(cold.values[:5], 0, 0.0, True, 0.0, cold.margin[:5]))
     with pytest.raises(ValueError, match="states"):
         HJISolver(DYN, Grid([0, 0], [1, 1], (5, 5), periodic_dims=()))
+

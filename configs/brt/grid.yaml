@@ -1,6 +1,7 @@
 # Grid HJI backend: the node grid has one node per map cell; settings are solvers.hji.HJISolver's.
 backend: grid
 theta_cells: 36
+cache: ${oc.env:SAFELANG_CACHE,'~/.cache/safelang'}/brt  # the first (floor-plan) solve is kept here and read back; null: always solve
 settings:
   scheme: weno3            # upwind1 | eno2 | weno3 | weno5
   time_order: 3            # TVD-RK order
