@@ -24,5 +24,8 @@ filter:
 latency:
   clock: fixed               # fixed (reproducible) | measured | realtime
   detector: 0.3              # s until a detection is visible (fixed clock)
-  brt: 1.5                   # s until a value update is visible (fixed clock)
+  brt: 1.5                   # s until a value update is visible (fixed clock). Not this machine's: on 2 CPU
+                             # cores the grid updates of the default episode take 2.5-7.2 s (results.json
+                             # value_updates[].compute_s; benchmarks/loop.py). 1.5 s keeps the studies comparable
+                             # and machine-independent; latency.clock=measured closes the loop at the real latency.
   timeout: 120.0             # wall s: a detector or value job not done by then fails (the last valid result stays)
