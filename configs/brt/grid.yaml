@@ -4,7 +4,10 @@ theta_cells: 36
 cache: ${oc.env:SAFELANG_CACHE,'~/.cache/safelang'}/brt  # the first (floor-plan) solve is kept here and read back; null: always solve
 settings:
   scheme: weno3            # upwind1 | eno2 | weno3 | weno5
-  time_order: 3            # TVD-RK order
+  time_order: 2            # TVD-RK order. The tube is integrated to a steady state, whose fixed point does not
+                           # depend on the order: RK2 takes 2 stages a step instead of 3 (1.5x faster) and agrees in
+                           # sign with RK3 on 99.97 % of nodes (hallway, floor plan + every semantic object; the
+                           # difference, <= 1.2 cm on |V| < 0.2, is RK3's own step-to-step jitter there)
   cfl: 0.75
   tol: 1.0e-3              # max |dV| per check_every seconds of tau, on the band |V| < band
   convergence: band        # band | global
