@@ -202,12 +202,94 @@ def test_the_fallback_is_the_admissible_action_nearest_standstill(v_range, expec
 
 def test_decisions_are_float32_whatever_the_input_and_fail_closed_before_a_value_exists():
     dyn = Unicycle3D(0.1, 1.0, 1.0, 0.1)
-    field = _Field(lambda s: torch.full(s.shape[:-1], 5.0), lambda s: torch.full(s.shape[:-1], 5.0))
+    field = _Field(lambda s: 5.0 + 0 * s[..., 0], lambda s: 5.0 + 0 * s[..., 0])      # the state's dtype
     filt = SafetyFilter(field, dyn, margin_error=0.01)
     pose = np.array([1.0, 1.0, 0.3])                              # the simulator's float64 pose
     d = filt(pose, np.array([0.5, 0.2]))
     assert not d.active and d.action.dtype == torch.float32 and torch.allclose(d.action, torch.tensor([0.5, 0.2]))
+    assert d.value.dtype == torch.float32
     field.ready = False
     d = filt(torch.tensor([[1.0, 1.0, 0.0]] * 2, dtype=torch.float64), torch.tensor([[0.5, 0.2]] * 2))
     assert d.active.dtype == torch.bool and d.active.all() and d.value.shape == (2,)
     assert torch.isneginf(d.value).all() and torch.equal(d.action, filt.fallback().expand(2, 2))
+
+
+@pytest.mark.parametrize("mode", ["switch", "closest"])
+def test_a_batch_is_decided_state_by_state(walled_room, mode):
+    """Free, near a wall, inside the tube, in the wall and off the grid, in one call: each state gets what it
+    gets alone (the replacement search reduces over each state's own candidates)."""
+    _, _, backend, _ = walled_room
+    filt = SafetyFilter(backend, backend.dynamics, level=0.1, mode=mode, dt=0.1, margin_error=0.04)
+    states = torch.tensor([[2.0, 1.5, 0.0], [3.5, 1.5, 0.0], [3.3, 1.5, 0.3], [3.75, 1.5, 0.0],
+                           [3.92, 1.5, 0.0], [9.0, 1.5, 0.0], [1.0, 0.35, -1.5]])
+    nominal = torch.tensor([[0.53, 0.07], [1.0, 0.0], [1.0, 0.0], [1.0, 0.5], [0.3, -0.2], [1.0, 1.0], [0.8, 0.0]])
+    batch = filt(states, nominal)
+    alone = [filt(s, a) for s, a in zip(states, nominal)]
+    assert batch.active.tolist() == [bool(d.active) for d in alone] and batch.active[1:].all()
+    torch.testing.assert_close(batch.action, torch.stack([d.action for d in alone]), atol=1e-6, rtol=0)
+    torch.testing.assert_close(batch.value, torch.stack([d.value for d in alone]))
+    assert len({tuple(a) for a in batch.action[1:].tolist()}) >= 3         # different situations, different answers
+
+
+def test_the_hold_checks_bounds_are_the_documented_ones():
+    """(A)'s threshold is the margin error plus half the largest motion between samples, ``(v_max + ‖d‖) dt /
+    (2 · substeps)``; the sound level adds one period of the slowest straight motion, √2-Lipschitz, plus the
+    disturbance's; a robot that may stand still (or reverse) has slowest speed 0."""
+    from safelang.safety.filter import HoldCheck, contact_threshold, minimum_level
+
+    dyn = Unicycle3D(0.1, 1.0, 1.0, 0.1)
+    push = math.hypot(0.1 * 0.1, 0.1 * 0.1) / 0.1                          # ‖reach(dt)‖ / dt  [m/s]
+    assert contact_threshold(dyn, 0.1, 8, 0.04) == pytest.approx(0.04 + (1.0 + push) * 0.1 / 16)
+    assert minimum_level(dyn, 0.1, 8, 0.04) == pytest.approx(0.04 + (1.0 + push) * 0.1 / 16
+                                                             + (math.sqrt(2) * 0.1 + push) * 0.1)
+    for v_range in ((-0.5, 1.0), (0.0, 1.0), (-0.5, 0.0)):                  # standing still is admissible
+        still = Unicycle3D(*v_range, 1.0, 0.1)
+        assert minimum_level(still, 0.1, 8, 0.04) == pytest.approx(contact_threshold(still, 0.1, 8, 0.04) + push * 0.1)
+    check = HoldCheck(dyn, 0.1)
+    assert check.times.numel() == 8 and check.threshold == pytest.approx(contact_threshold(dyn, 0.1, 8, 0.0))
+    assert torch.allclose(check.times, torch.arange(1, 9) * 0.1 / 8)
+    assert HoldCheck(dyn, 0.1, substeps=1).times.tolist() == pytest.approx([0.1])
+    for dt, substeps in ((0.0, 8), (-0.1, 8), (0.1, 0)):
+        with pytest.raises(ValueError, match="a held action needs dt > 0 and substeps >= 1"):
+            HoldCheck(dyn, dt, substeps)
+
+
+def test_the_successor_bound_is_the_worst_corner_of_the_disturbance_box_and_nan_is_unsafe():
+    from safelang.safety.filter import HoldCheck
+
+    dyn = Unicycle3D(0.1, 1.0, 1.0, 0.1)
+    check = HoldCheck(dyn, 0.1)
+    rx, ry, _ = dyn.disturbance_reach(0.1)
+    s, a = torch.tensor([[1.0, 2.0, 0.3]]), torch.tensor([[[0.6, -0.4]]])
+    arc = check.arc(s, a)
+    end = arc[0, 0, -1]
+    for field, worst in ((lambda x: x[..., 0], end[0] - rx), (lambda x: -x[..., 0], -end[0] - rx),
+                         (lambda x: x[..., 1], end[1] - ry), (lambda x: -x[..., 1], -end[1] - ry)):
+        assert float(check.successor(field, arc)) == pytest.approx(float(worst), abs=1e-6)
+    nan = lambda x: torch.full(x.shape[:-1], float("nan"))
+    assert torch.isneginf(check.successor(nan, arc)).all() and torch.isneginf(check.contact(nan, arc)).all()
+    assert torch.equal(check.bang_bang_actions(),
+                       torch.tensor([[0.1, -1.0], [0.1, 0.0], [0.1, 1.0], [1.0, -1.0], [1.0, 0.0], [1.0, 1.0]]))
+
+
+def test_closest_keeps_the_reserve_strictly():
+    """Successors exactly ``reserve`` above the level do not count as keeping it: ``closest`` then takes
+    ``switch``'s choice (the best successor, the first lattice action on a tie), not the nearest action."""
+    dyn = Unicycle3D(0.1, 1.0, 1.0, 0.0)
+    kw = dict(level=0.2, margin_error=0.04, reserve=0.02)
+    top = torch.tensor(0.2 + 0.02, dtype=torch.float32)
+    value = lambda s: torch.where(s[..., 0] > 1.05, torch.tensor(0.0), top.expand(s.shape[:-1]))
+    field = _Field(lambda s: torch.full(s.shape[:-1], 5.0), value)
+    closest = SafetyFilter(field, dyn, mode="closest", **kw)
+    switch = SafetyFilter(field, dyn, mode="switch", **kw)
+    s, nominal = torch.tensor([1.0, 1.0, 0.0]), torch.tensor([1.0, 0.0])     # too fast: lands beyond x = 1.05
+    near, best = closest(s, nominal), switch(s, nominal)
+    assert near.active and torch.equal(near.action, best.action)
+    assert torch.equal(best.action, closest._lattice[0])
+
+
+def test_the_raster_bound_and_its_message():
+    h, r = 0.1, 0.18
+    assert discretisation_error(h, r) == pytest.approx(h * (math.sqrt(2) - 1) / 2 + h * h / (4 * (r + h / 2 - h / math.sqrt(2))))
+    with pytest.raises(ValueError, match=r"robot radius 0.05 m is too small for 1.0 m cells.*finer than 0\.241 m"):
+        discretisation_error(1.0, 0.05)
