@@ -110,3 +110,62 @@ def test_margins_are_broadcast_capped_and_checked(tiny):
     with pytest.raises(ValueError, match="states"):
         HJISolver(DYN, Grid([0, 0], [1, 1], (5, 5), periodic_dims=()))
 
+
+
+def test_the_local_window_is_the_changed_cells_plus_the_halo(tiny):
+    """The box around the grown cells, widened by ``local_halo`` metres per side (``ceil(halo / spacing)``
+    cells), θ whole (periodic); a face closer to the grid's edge than the stencil's ghost cells snaps onto
+    it; a compiled solver widens each extent to a multiple of 8 cells where the grid has room."""
+    from solvers.hji.integrate import Window
+
+    grid, solver, *_ = tiny
+    mask = torch.zeros(grid.shape, dtype=torch.bool)
+    mask[12:15, 15:17, 3] = True
+    assert solver._bounding_window(mask) == Window(((11, 16), (14, 18), (0, 12)))          # halo 0.2 m: 1 cell
+    wide = HJISolver(DYN, grid, local_halo=0.5)                                           # ceil(2.5) = 3 cells
+    assert wide._bounding_window(mask) == Window(((9, 18), (12, 20), (0, 12)))
+    edge = torch.zeros_like(mask)
+    edge[2:4, 27:29, 0] = True                              # 1 cell from x = 0, 1 from y = 31 after the halo: snapped
+    assert solver._ghost == 2 and solver._bounding_window(edge) == Window(((0, 5), (26, 31), (0, 12)))
+    compiled = HJISolver(DYN, grid, compile=True)._bounding_window(mask)                  # nothing compiles here
+    assert [b - a for a, b in compiled.bounds[:2]] == [8, 8] and compiled.bounds[0][0] <= 11 < 16 <= compiled.bounds[0][1]
+
+
+def test_a_window_face_moves_out_only_where_values_near_it_changed_in_the_band(tiny):
+    """``_grow``: a face moves out by ``max(2 · rim, grow_fraction · width)`` cells when some cell within
+    ``rim = ghost + 1`` of it changed by more than ``edge_tol`` (10 · tol unless set) where ``|V| < band``;
+    faces on the grid's edge and the periodic θ never move."""
+    from solvers.hji.integrate import Window
+
+    grid, solver, *_ = tiny
+    rim = solver._ghost + 1
+    window = Window(((10, 20), (10, 20), (0, 12)))
+    reference = torch.zeros(10, 10, 12)
+
+    def grown(change, where, s=solver, ref=reference, w=window):
+        values = ref.clone()
+        values[where] += change
+        return s._grow(w, values, ref).bounds
+
+    step = max(2 * rim, math.ceil(0.25 * 10))                                           # 6 cells
+    assert grown(0.05, (0, 5, 3)) == ((10 - step, 20), (10, 20), (0, 12))             # low x face
+    assert grown(0.05, (rim - 1, 5, 3)) == ((10 - step, 20), (10, 20), (0, 12))       # the rim's deepest cell
+    assert grown(0.05, (rim, 5, 3)) == window.bounds                                   # deeper: no face moves
+    assert grown(0.05, (5, 9, 3)) == ((10, 20), (10, 20 + step), (0, 12))             # high y face
+    assert grown(0.05, (5, 10 - rim, 3)) == ((10, 20), (10, 20 + step), (0, 12))
+    assert grown(0.05, (5, 9 - rim, 3)) == window.bounds
+    assert grown(0.0105, (0, 5, 3)) != window.bounds and grown(0.0095, (0, 5, 3)) == window.bounds   # 10 · tol
+    assert grown(torch.tensor(0.01).item(), (0, 5, 3)) == window.bounds               # not more than edge_tol
+    loose = HJISolver(DYN, grid, edge_tol=0.05)
+    assert grown(0.03, (0, 5, 3), s=loose) == window.bounds and grown(0.06, (0, 5, 3), s=loose) != window.bounds
+    far = torch.full((10, 10, 12), 0.5)                                                 # outside the band
+    assert grown(0.05, (0, 5, 3), ref=far) == window.bounds
+    assert grown(0.05, (0, 5, 3), s=HJISolver(DYN, grid, convergence="global"), ref=far) != window.bounds
+    edge_band = torch.full((10, 10, 12), 0.2)                                           # |V| = band is outside
+    assert grown(0.05, (0, 5, 3), ref=edge_band) == window.bounds
+    wide = Window(((2, 30), (10, 20), (0, 12)))                                          # 28 cells: 0.25 · 28 → 7
+    ref_wide = torch.zeros(28, 10, 12)
+    assert grown(0.05, (27, 5, 3), ref=ref_wide, w=wide) == ((2, 31), (10, 20), (0, 12))
+    assert grown(0.05, (0, 5, 3), ref=ref_wide, w=Window(((0, 28), (10, 20), (0, 12)))) == ((0, 28), (10, 20), (0, 12))
+    assert HJISolver(DYN, grid)._grow(Window(((10, 20), (10, 20), (0, 12))), reference + 0.05, reference).bounds == \
+        ((10 - step, 20 + step), (10 - step, 20 + step), (0, 12))                      # every face, θ whole
