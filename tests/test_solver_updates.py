@@ -49,6 +49,7 @@ def test_the_same_margin_is_unchanged_at_no_cost(tiny):
     _, solver, g_old, _, cold, _ = tiny
     again = solver.solve(g_old, init=cold)
     assert again.strategy == "unchanged" and again.iterations == 0 and again.tau == 0.0 and again.converged
+    assert again.note == "the margin did not change" and again.margin is cold.margin
     assert torch.equal(again.values, cold.values) and again.window is None
     nudged = solver.solve(g_old + 1e-8, init=cold)                     # below change_tol: no change either way
     assert nudged.strategy == "unchanged"
@@ -59,6 +60,7 @@ def test_a_grown_set_is_a_local_update_that_matches_the_cold_solve(tiny):
     grid, solver, g_old, g_new, cold, cold_new = tiny
     local = solver.solve(g_new, init=cold)
     assert local.strategy == "local" and local.window is not None and local.converged
+    assert "grew: local update" in local.note and torch.equal(local.margin, cold_new.margin)
     (x0, x1), (y0, y1), (t0, t1) = local.window
     assert 0 < x0 < 20 and 23 <= x1 <= 31 and 0 < y0 < 20 and 23 <= y1 <= 31 and (t0, t1) == (0, 12)
     assert local.iterations < cold_new.iterations
@@ -72,6 +74,7 @@ def test_without_local_a_grown_set_is_a_full_warm_start(tiny):
     grid, _, g_old, g_new, cold, cold_new = tiny
     warm = HJISolver(DYN, grid, local=False).solve(g_new, init=cold)
     assert warm.strategy == "warm" and warm.window is None and warm.converged
+    assert "grew: warm start from min(V_old, g_new)" in warm.note
     assert _agree(warm.values, cold_new.values) >= 0.995 and warm.iterations < cold_new.iterations
     plain = HJISolver(DYN, grid).solve(g_new, init=cold.values)        # a plain tensor: min(init, g) warm start
     assert plain.strategy == "warm" and _agree(plain.values, cold_new.values) >= 0.995
@@ -101,10 +104,12 @@ def test_margins_are_broadcast_capped_and_checked(tiny):
     assert torch.equal(g[..., 5], torch.as_tensor(g_old).clamp(max=0.6))
     r = solver.solve(g_old)
     assert float(r.values.max()) <= 0.6 + 1e-6 and _agree(r.values, cold.values) >= 0.995
-    bad = torch.as_tensor(g_old).clone()
-    bad[3, 3] = float("nan")
-    with pytest.raises(ValueError, match="NaN"):
-        solver.solve(bad)
+    assert solver.prepare_margin(torch.as_tensor(g_old).double().numpy()).dtype == grid.dtype
+    for poison in (float("nan"), float("inf")):
+        bad = torch.as_tensor(g_old).clone()
+        bad[3, 3] = poison
+        with pytest.raises(ValueError, match="the margin has NaN or infinite entries"):
+            solver.solve(bad)
     with pytest.raises(ValueError, match="do not match"):
         solver.solve(g_old, init=SolveResult(cold.values[:5], 0, 0.0, True, 0.0, cold.margin[:5]))
     with pytest.raises(ValueError, match="states"):
@@ -169,3 +174,16 @@ def test_a_window_face_moves_out_only_where_values_near_it_changed_in_the_band(t
     assert grown(0.05, (0, 5, 3), ref=ref_wide, w=Window(((0, 28), (10, 20), (0, 12)))) == ((0, 28), (10, 20), (0, 12))
     assert HJISolver(DYN, grid)._grow(Window(((10, 20), (10, 20), (0, 12))), reference + 0.05, reference).bounds == \
         ((10 - step, 20 + step), (10 - step, 20 + step), (0, 12))                      # every face, θ whole
+
+
+def test_changes_below_change_tol_are_no_change_and_the_warm_start_is_min_of_old_and_new(tiny):
+    """A grown margin with rounding-level noise elsewhere: the noise is ignored (the old margin stays there),
+    the grown cells take the new margin, and the update starts from ``min(V_old, g_new)``."""
+    grid, solver, g_old, g_new, cold, _ = tiny
+    noisy = torch.as_tensor(g_new).clone()
+    noisy[2:4, 2:4] += 5e-7                                        # below change_tol = 1e-6, above g_old there
+    values, g, window, strategy, note = solver._plan_update(cold, solver.prepare_margin(noisy))
+    assert strategy == "local"
+    assert torch.equal(g[2:4, 2:4], cold.margin[2:4, 2:4])
+    assert torch.equal(g[20:23, 20:23], solver.prepare_margin(g_new)[20:23, 20:23])
+    assert torch.equal(values, torch.minimum(cold.values, g))
