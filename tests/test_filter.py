@@ -174,9 +174,9 @@ def test_the_threshold_includes_the_margin_error_and_the_level_may_equal_the_sou
     assert raster.threshold == pytest.approx(exact.threshold + 0.04)
     assert raster.minimum_level == pytest.approx(exact.minimum_level + 0.04)
     assert SafetyFilter(field, dyn, level=raster.minimum_level, margin_error=0.04).level == raster.minimum_level
-    with pytest.raises(ValueError, match=r"filter level 0\.050 m is below the sound minimum"):
+    with pytest.raises(ValueError, match=r"^filter level 0\.050 m is below the sound minimum"):
         SafetyFilter(field, dyn, level=0.05, margin_error=0.04)
-    with pytest.raises(ValueError, match="filter mode must be one of switch, closest, got 'nearest'"):
+    with pytest.raises(ValueError, match="^filter mode must be one of switch, closest, got 'nearest'$"):
         SafetyFilter(field, dyn, mode="nearest")
 
 
@@ -250,7 +250,7 @@ def test_the_hold_checks_bounds_are_the_documented_ones():
     assert torch.allclose(check.times, torch.arange(1, 9) * 0.1 / 8)
     assert HoldCheck(dyn, 0.1, substeps=1).times.tolist() == pytest.approx([0.1])
     for dt, substeps in ((0.0, 8), (-0.1, 8), (0.1, 0)):
-        with pytest.raises(ValueError, match="a held action needs dt > 0 and substeps >= 1"):
+        with pytest.raises(ValueError, match="^a held action needs dt > 0 and substeps >= 1"):
             HoldCheck(dyn, dt, substeps)
 
 
@@ -291,5 +291,5 @@ def test_closest_keeps_the_reserve_strictly():
 def test_the_raster_bound_and_its_message():
     h, r = 0.1, 0.18
     assert discretisation_error(h, r) == pytest.approx(h * (math.sqrt(2) - 1) / 2 + h * h / (4 * (r + h / 2 - h / math.sqrt(2))))
-    with pytest.raises(ValueError, match=r"robot radius 0.05 m is too small for 1.0 m cells.*finer than 0\.241 m"):
+    with pytest.raises(ValueError, match=r"^robot radius 0.05 m is too small for 1.0 m cells.*finer than 0\.241 m"):
         discretisation_error(1.0, 0.05)

@@ -60,7 +60,7 @@ def test_a_grown_set_is_a_local_update_that_matches_the_cold_solve(tiny):
     grid, solver, g_old, g_new, cold, cold_new = tiny
     local = solver.solve(g_new, init=cold)
     assert local.strategy == "local" and local.window is not None and local.converged
-    assert "grew: local update" in local.note and torch.equal(local.margin, cold_new.margin)
+    assert local.note.startswith("the failure set grew: local update") and torch.equal(local.margin, cold_new.margin)
     (x0, x1), (y0, y1), (t0, t1) = local.window
     assert 0 < x0 < 20 and 23 <= x1 <= 31 and 0 < y0 < 20 and 23 <= y1 <= 31 and (t0, t1) == (0, 12)
     assert local.iterations < cold_new.iterations
@@ -74,7 +74,7 @@ def test_without_local_a_grown_set_is_a_full_warm_start(tiny):
     grid, _, g_old, g_new, cold, cold_new = tiny
     warm = HJISolver(DYN, grid, local=False).solve(g_new, init=cold)
     assert warm.strategy == "warm" and warm.window is None and warm.converged
-    assert "grew: warm start from min(V_old, g_new)" in warm.note
+    assert warm.note.startswith("the failure set grew: warm start from min(V_old, g_new)")
     assert _agree(warm.values, cold_new.values) >= 0.995 and warm.iterations < cold_new.iterations
     plain = HJISolver(DYN, grid).solve(g_new, init=cold.values)        # a plain tensor: min(init, g) warm start
     assert plain.strategy == "warm" and _agree(plain.values, cold_new.values) >= 0.995
@@ -83,7 +83,7 @@ def test_without_local_a_grown_set_is_a_full_warm_start(tiny):
 def test_a_shrunk_set_is_solved_cold(tiny):
     _, solver, g_old, g_new, cold, cold_new = tiny
     removal = solver.solve(g_old, init=cold_new)
-    assert removal.strategy == "cold" and "shrank" in removal.note
+    assert removal.strategy == "cold" and removal.note.startswith("the failure set shrank")
     assert torch.allclose(removal.values, cold.values, atol=1e-5)
 
 
@@ -108,7 +108,7 @@ def test_margins_are_broadcast_capped_and_checked(tiny):
     for poison in (float("nan"), float("inf")):
         bad = torch.as_tensor(g_old).clone()
         bad[3, 3] = poison
-        with pytest.raises(ValueError, match="the margin has NaN or infinite entries"):
+        with pytest.raises(ValueError, match="^the margin has NaN or infinite entries"):
             solver.solve(bad)
     with pytest.raises(ValueError, match="do not match"):
         solver.solve(g_old, init=SolveResult(cold.values[:5], 0, 0.0, True, 0.0, cold.margin[:5]))
