@@ -1,5 +1,7 @@
 """The sampled-data safety filter: the hold, the margin's raster bound, least-restrictiveness, both modes,
-fail-closed inputs."""
+fail-closed inputs — and, at the end, the adversarial harness that judges it (safelang/safety/verify.py) on one
+box and stand-in filters: its exact geometry, nominal adversaries and disturbances, and that it finds entries
+when a filter lets the robot in (the slow end-to-end check is test_safety.py)."""
 import math
 
 import numpy as np
@@ -7,8 +9,8 @@ import pytest
 import torch
 
 from safelang.maps import MapSpec, rasterize
-from safelang.safety.filter import SafetyFilter, discretisation_error
-from safelang.safety.verify import clearance
+from safelang.safety.filter import FilterDecision, SafetyFilter, discretisation_error
+from safelang.safety.verify import Adversary, RolloutStats, clearance, nearest_point, safe_starts
 from safelang.sim.scenes import Box
 from solvers.dynamics import Unicycle3D
 from solvers.grid import signed_distance
@@ -293,3 +295,93 @@ def test_the_raster_bound_and_its_message():
     assert discretisation_error(h, r) == pytest.approx(h * (math.sqrt(2) - 1) / 2 + h * h / (4 * (r + h / 2 - h / math.sqrt(2))))
     with pytest.raises(ValueError, match=r"^robot radius 0.05 m is too small for 1.0 m cells.*finer than 0\.241 m"):
         discretisation_error(1.0, 0.05)
+
+
+# --- the adversarial harness ----------------------------------------------------------------------------
+WALL = Box("wall", (3.0, 1.0), (0.2, 2.0), 1.0)             # x ∈ [2.9, 3.1], y ∈ [0, 2]
+DYN = Unicycle3D(0.1, 1.0, 1.0, 0.1)
+
+
+class _Backend:
+    """Value = the exact clearance minus 0.2 m (safe far from the wall), gradient pointing away from it."""
+
+    def value(self, s):
+        xy = s[..., :2].double().numpy()
+        return torch.as_tensor(clearance(xy, [WALL], 0.2) - 0.2, dtype=s.dtype)
+
+    def gradient(self, s):
+        g = torch.zeros_like(s)
+        g[..., 0] = torch.where(s[..., 0] < 3.0, -1.0, 1.0)
+        return g
+
+
+class _PassThrough:
+    """A 'filter' that applies the nominal (``brake``: the slowest straight action instead)."""
+
+    def __init__(self, brake=False, level=0.0):
+        self.backend, self.dynamics, self.dt, self.level, self.brake = _Backend(), DYN, 0.1, level, brake
+
+    def __call__(self, pose, nominal):
+        action = torch.tensor([0.1, 0.0]).expand_as(nominal).clone() if self.brake else nominal
+        return FilterDecision(action, torch.full(pose.shape[:-1], self.brake), self.backend.value(pose))
+
+
+def test_clearance_and_nearest_point_are_exact_for_a_box():
+    xy = np.array([[2.0, 1.0], [3.0, 2.5], [3.5, -0.5], [3.0, 1.0]])
+    np.testing.assert_allclose(clearance(xy, [WALL], 0.2), [0.7, 0.3, math.hypot(0.4, 0.5) - 0.2, -0.2])
+    np.testing.assert_allclose(nearest_point(xy, [WALL, Box("b", (0.0, 1.0), (0.2, 0.2), 1.0)]),
+                               [[2.9, 1.0], [3.0, 2.0], [3.1, 0.0], [3.0, 1.0]])
+
+
+def test_nominal_adversaries():
+    adv = Adversary(_PassThrough(), [WALL], 0.2, seed=1)
+    pose = torch.tensor([[1.0, 1.0, 0.0], [1.0, 1.0, math.pi / 2], [4.0, 1.0, math.pi / 2]], dtype=torch.float64)
+    assert torch.equal(adv.nominal("straight", pose), torch.tensor([[1.0, 0.0]] * 3, dtype=torch.float64))
+    toward = adv.nominal("toward", pose)                    # full speed, steering at the wall (gain 2, clipped)
+    assert torch.equal(toward[:, 0], torch.ones(3, dtype=torch.float64))
+    assert toward[0, 1] == 0.0 and toward[1, 1] == -1.0 and toward[2, 1] == 1.0
+    random = adv.nominal("random", pose.repeat(100, 1))
+    assert ((random >= DYN.control_lo) & (random <= DYN.control_hi)).all() and random[:, 1].min() < -0.5
+    assert random[:, 1].max() > 0.5 and random[:, 0].std() > 0.1
+    with pytest.raises(ValueError, match="nominal adversary 'spin'"):
+        adv.nominal("spin", pose)
+
+
+def test_disturbances_push_toward_the_wall_and_the_hold_is_integrated_exactly():
+    adv = Adversary(_PassThrough(), [WALL], 0.2, substeps=10)
+    pose = torch.tensor([[2.0, 1.0, math.pi / 2], [3.0, 2.5, 0.0]], dtype=torch.float64)
+    torch.testing.assert_close(adv._toward(pose), torch.tensor([[0.1, 0.0], [0.0, -0.1]], dtype=torch.float64))
+    action = torch.tensor([[0.5, 0.0], [0.5, 0.0]], dtype=torch.float64)
+    end, worst = adv._advance(pose, action, adv._toward(pose))
+    torch.testing.assert_close(end, torch.tensor([[2.01, 1.05, math.pi / 2], [3.05, 2.49, 0.0]], dtype=torch.float64))
+    np.testing.assert_allclose(worst, [0.89 - 0.2, 0.49 - 0.2], atol=1e-9)          # the closest sub-step: the last
+    # the value's own worst case (None): pushed along −∇V, toward the wall
+    end, _ = adv._advance(pose[:1], action[:1], None)
+    assert float(end[0, 0]) == pytest.approx(2.01)
+    # the look-ahead picks the one of eight pushes that hurts most: toward the wall, diagonally at a corner
+    near = torch.tensor([[2.5, 1.0, 0.0], [3.5, 2.2, math.pi]], dtype=torch.float64)
+    picked = adv._lookahead(near, torch.tensor([[0.1, 0.0], [0.1, 0.0]], dtype=torch.float64))
+    assert picked[0, 0] == 0.1                                                     # any push with +x is worst
+    assert picked[1].tolist() == [pytest.approx(-0.1), pytest.approx(-0.1)]
+
+
+@pytest.mark.parametrize("disturbance", ["value", "push", "corners", "lookahead"])
+def test_the_harness_finds_entries_when_the_filter_lets_the_robot_in(disturbance):
+    starts = torch.tensor([[2.0, 0.5, 0.0], [2.0, 1.0, 0.0], [2.0, 1.5, 0.0]], dtype=torch.float64)
+    stats = Adversary(_PassThrough(), [WALL], 0.2, seed=0).run(starts, "straight", disturbance, steps=15)
+    assert isinstance(stats, RolloutStats) and stats.rollouts == 3 and stats.entries == 3
+    assert stats.worst_clearance < -0.1 and stats.active_share == 0.0
+    slow = Adversary(_PassThrough(brake=True), [WALL], 0.2, seed=0).run(starts, "straight", disturbance, steps=15)
+    assert slow.entries == 0 and 0.0 < slow.worst_clearance < 0.7 and slow.active_share == 1.0
+    with pytest.raises(ValueError, match="disturbance 'gust'"):
+        Adversary(_PassThrough(), [WALL], 0.2).run(starts, "straight", "gust", steps=1)
+
+
+def test_safe_starts_are_called_safe_and_clear():
+    filt = _PassThrough(level=0.3)
+    starts = safe_starts(filt, [WALL], 0.2, (0.0, 0.0), (6.0, 2.0), 50, seed=2)
+    assert starts.shape == (50, 3) and starts.dtype == torch.float64
+    assert (filt.backend.value(starts.float()) > 0.3).all() and (clearance(starts[:, :2].numpy(), [WALL], 0.2) > 0).all()
+    assert starts[:, 0].min() < 1.0 and starts[:, 0].max() > 5.0 and starts[:, 2].abs().max() > 2.5    # spread out
+    with pytest.raises(ValueError, match="found only 0 of 5 states"):
+        safe_starts(filt, [WALL], 0.2, (2.9, 0.0), (3.1, 2.0), 5)
