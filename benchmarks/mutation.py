@@ -6,7 +6,7 @@ GLOBs name mutants (default: the modules the issue asks about — ``solvers.hji.
 ``safelang.safety.*``, ``safelang.config*``, ``models.detectors.owlv2*``); what is mutated and which tests run
 is ``[tool.mutmut]`` in pyproject.toml (mutmut runs, for each mutant, the selected tests that execute the
 mutated function). Progress is kept in ``mutants/``: a second call checks only what is left; ``--recheck``
-also checks the survivors and time-outs again (after a test was added); ``--sample N`` checks a seeded random
+also checks the survivors, time-outs and mutants without tests again (after a test was added); ``--sample N`` checks a seeded random
 sample of N of each module's unchecked mutants (the rate is then an estimate: the table's 95 % interval is
 Wilson's, over the mutants judged). ``--no-run``
 only prints the table of what has been checked so far: per module, mutants killed, survived, timed out, not
@@ -78,7 +78,7 @@ def main(argv=None) -> None:
     found = statuses()
     if not args.no_run:
         # mutmut re-runs every mutant a pattern names, judged or not: name only those left to check
-        todo = {"not checked"} | ({"survived", "timeout"} if args.recheck else set())
+        todo = {"not checked"} | ({"survived", "timeout", "no tests"} if args.recheck else set())
         names = sorted(n for n, s in found.items() if s in todo and any(fnmatch.fnmatch(n, g) for g in args.globs))
         if args.sample is not None:
             by_module = collections.defaultdict(list)
