@@ -6,7 +6,7 @@ GLOBs name mutants (default: the modules the issue asks about — ``solvers.hji.
 ``safelang.safety.*``, ``safelang.config*``, ``models.detectors.owlv2*``); what is mutated and which tests run
 is ``[tool.mutmut]`` in pyproject.toml (mutmut runs, for each mutant, the selected tests that execute the
 mutated function). Progress is kept in ``mutants/``: a second call checks only what is left; ``--recheck``
-also checks the survivors, time-outs and mutants without tests again (after a test was added); ``--sample N`` checks a seeded random
+checks instead the survivors, time-outs and mutants without tests again (after a test was added); ``--sample N`` checks a seeded random
 sample of N of each module's unchecked mutants (the rate is then an estimate: the table's 95 % interval is
 Wilson's, over the mutants judged). ``--no-run``
 only prints the table of what has been checked so far: per module, mutants killed, survived, timed out, not
@@ -71,14 +71,14 @@ def main(argv=None) -> None:
     ap.add_argument("--json", type=Path)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--no-run", action="store_true")
-    ap.add_argument("--recheck", action="store_true", help="check survivors and time-outs again")
+    ap.add_argument("--recheck", action="store_true", help="check survivors, time-outs and untested mutants again")
     ap.add_argument("--sample", type=int, help="check a random sample of this many unchecked mutants per module")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
     found = statuses()
     if not args.no_run:
         # mutmut re-runs every mutant a pattern names, judged or not: name only those left to check
-        todo = {"not checked"} | ({"survived", "timeout", "no tests"} if args.recheck else set())
+        todo = {"survived", "timeout", "no tests"} if args.recheck else {"not checked"}
         names = sorted(n for n, s in found.items() if s in todo and any(fnmatch.fnmatch(n, g) for g in args.globs))
         if args.sample is not None:
             by_module = collections.defaultdict(list)
