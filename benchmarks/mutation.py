@@ -6,11 +6,11 @@ GLOBs name mutants (default: the modules the issue asks about — ``solvers.hji.
 ``safelang.safety.*``, ``safelang.config*``, ``models.detectors.owlv2*``); what is mutated and which tests run
 is ``[tool.mutmut]`` in pyproject.toml (mutmut runs, for each mutant, the selected tests that execute the
 mutated function). Progress is kept in ``mutants/``: a second call checks only what is left; ``--recheck``
-checks instead the survivors, time-outs and mutants without tests again (after a test was added); ``--sample N`` checks a seeded random
-sample of N of each module's unchecked mutants (the rate is then an estimate: the table's 95 % interval is
-Wilson's, over the mutants judged). ``--no-run``
-only prints the table of what has been checked so far: per module, mutants killed, survived, timed out, not
-covered by the selected tests, and the survival rate ``survived / (killed + survived + timeout)``; the
+checks instead the survivors, time-outs and mutants without tests again (after a test was added);
+``--sample N`` checks a seeded random sample of N of each module's unchecked mutants (the rate is then an
+estimate: the table's 95 % interval is Wilson's, over the mutants judged). ``--no-run`` only prints the table
+of what has been checked so far: per module, mutants killed, survived, timed out, not covered by the
+selected tests, and the survival rate ``survived / (killed + survived + timeout)``; the
 survivors are listed (``mutmut show NAME`` prints each diff).
 """
 from __future__ import annotations
