@@ -135,45 +135,80 @@ def _setup(tmp_path, *overrides):
 
 
 def test_a_second_backend_reads_the_first_solve_and_publishes_the_same_value(tmp_path):
-    cfg, spec, first, margin = _setup(tmp_path)
-    solved = first.update(margin)
-    assert solved.ok and solved.strategy == "cold" and len(list(tmp_path.glob("*.pt"))) == 1
+    from dataclasses import asdict
+
+    cfg, spec, first, margin = _setup(tmp_path / "nested" / "dir")                # parents are created
+    solved = first.compute(margin)
+    first.publish(solved)
+    assert solved.strategy == "cold" and len(list((tmp_path / "nested" / "dir").glob("*.pt"))) == 1
     second = ex.make_backend(cfg, spec)
-    read = second.update(margin)
-    assert read.ok and read.strategy == "cold" and "value cache" in second.result.note
+    read = second.compute(margin)
+    second.publish(read)
+    assert read.strategy == "cold" and read.result.note.startswith("read from the value cache (solved in")
+    assert 0 <= read.result.seconds < 60 and read.result.iterations == solved.result.iterations
     assert torch.equal(second.values, first.values) and torch.equal(second.result.values, first.result.values)
+    drop = lambda c: {k: v for k, v in asdict(c).items() if k not in ("values", "seconds")}
+    assert drop(read.correction) == drop(solved.correction) and torch.equal(read.correction.values, solved.values)
     # what follows the first solve is unaffected: the same local update from either
     box = signed_distance(rasterize(WALLS + [Box("rug", (1.5, 1.0), (0.4, 0.4), 0.01)], spec), first.grid,
                           robot_radius=0.18)
     a, b = first.update(box), second.update(box)
     assert a.strategy == b.strategy == "local" and torch.equal(first.values, second.values)
+    # without the sampled-data correction the cache works the same
+    _, _, plain, _ = _setup(tmp_path, "brt.sampled_data.enabled=false")
+    assert plain.update(margin).ok and plain.hold is None
+    _, _, again, _ = _setup(tmp_path, "brt.sampled_data.enabled=false")
+    assert again.update(margin).ok and again.result.note.startswith("read from the value cache")
+    assert torch.equal(again.values, plain.values)
 
 
 def test_another_map_or_setting_is_another_entry(tmp_path):
     cfg, spec, backend, margin = _setup(tmp_path)
     backend.update(margin)
-    _, _, other, _ = _setup(tmp_path, "filter.level=0.15")
-    other.update(margin)
+    others = [_setup(tmp_path, o)[2] for o in ("filter.level=0.15", "robot.d_max=0.05", "filter.substeps=4")]
+    for other in others:
+        other.update(margin)
     moved = ex.make_backend(cfg, spec)
     moved.update(margin.roll(1, 0))
-    assert len(list(tmp_path.glob("*.pt"))) == 3
-    assert "value cache" not in other.result.note and "value cache" not in moved.result.note
+    assert len(list(tmp_path.glob("*.pt"))) == 5
+    assert not any("value cache" in b.result.note for b in [*others, moved])
 
 
-def test_a_corrupt_or_mismatched_entry_is_ignored_and_rewritten(tmp_path, caplog):
+class _Foreign:
+    """Not a tensor, number or string: a file holding one is refused by ``torch.load(weights_only=True)``."""
+
+
+def test_a_corrupt_foreign_or_mismatched_entry_is_ignored_and_rewritten(tmp_path, caplog):
     cfg, spec, backend, margin = _setup(tmp_path)
     backend.update(margin)
     (entry,) = tmp_path.glob("*.pt")
     entry.write_bytes(b"not a torch file")
     again = ex.make_backend(cfg, spec)
     assert again.update(margin).ok and "value cache" not in again.result.note
-    assert "unreadable" in caplog.text and torch.equal(again.values, backend.values)
+    assert torch.equal(again.values, backend.values)
+    assert any(r.getMessage().startswith(f"value cache entry {entry} is unreadable (") for r in caplog.records)
     saved = torch.load(entry, weights_only=True)                       # rewritten by that solve
+    torch.save({**saved, "extra": _Foreign()}, entry)                  # a pickle: never executed
+    assert "value cache" not in ex.make_backend(cfg, spec).compute(margin).result.note
     saved["values"] = torch.full_like(saved["values"], float("nan"))
     torch.save(saved, entry)
     third = ex.make_backend(cfg, spec)
-    assert third.update(margin).ok and "value cache" not in third.result.note
-    assert torch.isfinite(third.values).all() and "does not match" in caplog.text
+    assert third.update(margin).ok and "value cache" not in third.result.note and torch.isfinite(third.values).all()
+    assert any(r.getMessage() == f"value cache entry {entry} does not match its key; solving instead"
+               for r in caplog.records)
+
+
+def test_a_cache_that_cannot_be_written_is_skipped_and_leaves_no_partial_file(tmp_path, monkeypatch, caplog):
+    cfg, spec, backend, margin = _setup(tmp_path)
+
+    def full_disk(*a, **k):
+        raise OSError("no space left on device")
+
+    monkeypatch.setattr(torch, "save", full_disk)
+    assert backend.update(margin).ok                                   # the solve is published anyway
+    assert not list(tmp_path.iterdir())
+    assert any(r.getMessage() == f"could not write the value cache under {tmp_path} (OSError: no space left on device)"
+               for r in caplog.records)
 
 
 def test_the_key_covers_the_margin_and_every_part():
