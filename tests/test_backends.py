@@ -222,3 +222,63 @@ def test_the_key_covers_the_margin_and_every_part():
 def test_null_disables_the_cache(tmp_path):
     _, _, backend, margin = _setup(tmp_path, "brt.cache=null")
     assert backend.cache is None and backend.update(margin).ok and not list(tmp_path.glob("*.pt"))
+
+
+# --- the neural backend's own logic (tiny network: seconds) ---------------------------------------------------
+def _tiny_neural(shift="auto", hold=None, checkpoint=None, bound=0.0):
+    grid = Grid([0.05, 0.05, -math.pi], [1.95, 1.95, math.pi], (20, 20, 6))
+    occ = torch.zeros(20, 20, dtype=torch.bool)
+    occ[:, :2] = occ[:, -2:] = occ[:2] = occ[-2:] = True
+    occ[8:12, 8:12] = True
+    margin = signed_distance(occ.numpy(), grid, robot_radius=0.18)
+    dyn = Unicycle3D(0.0, 0.5, 1.0, 0.1)
+    backend = NeuralBackend(dyn, grid, dict(hidden=16, tau_max=1.0), dict(steps=30, pretrain_steps=5, batch=256),
+                            dict(steps=5, seconds=None),
+                            dict(samples=128, horizon=0.5, false_safe_bound=bound, shift=shift),
+                            checkpoint=checkpoint, hold=hold, level=0.1)
+    return backend, margin
+
+
+def test_the_neural_shift_is_applied_as_configured_and_the_published_value_is_min_of_network_and_margin():
+    from safelang.safety.filter import HoldCheck
+
+    for shift in ("auto", True, False):
+        for hold in (None, HoldCheck(Unicycle3D(0.0, 0.5, 1.0, 0.1), 0.1, 8, 0.04)):
+            backend, margin = _tiny_neural(shift, hold)
+            update = backend.compute(margin)
+            backend.publish(update)
+            c = update.calibration
+            assert c.delta > 0                                        # an untrained network needs a shift
+            applied = shift is True or (shift == "auto" and hold is None)
+            assert update.delta == backend.delta == (c.delta if applied else 0.0)
+            assert backend.diagnostics() == {"backend": "neural", "verified": hold is not None, "neural_calibration": {
+                "delta": update.delta, "calibrated_delta": c.delta, "false_safe_rate": c.false_safe_rate,
+                "unsafe_rate": c.unsafe_rate}}
+            assert update.strategy == "train" and update.iterations == 30 and update.seconds > 0
+            assert (update.correction is not None) == (hold is not None)
+            if hold is None:                                          # min(V_θ − δ, g) on the nodes
+                nodes = backend.grid.states.reshape(-1, 3)
+                with torch.no_grad():
+                    net = update.model(torch.full((len(nodes),), update.model.tau_max), nodes).reshape(backend.grid.shape)
+                g = margin[..., None].expand(backend.grid.shape)
+                torch.testing.assert_close(update.values, torch.minimum(net - update.delta, g))
+                torch.testing.assert_close(backend.value(nodes[:50]), update.values.reshape(-1)[:50], atol=1e-5, rtol=0)
+            else:                                                     # the verified values answer the queries
+                assert backend._verified is not None and float(backend.value(torch.tensor([1.0, 1.0, 0.0]))) <= 0
+    with pytest.raises(ValueError, match="^brt.calibration.shift must be auto, true or false, got 'maybe'$"):
+        _tiny_neural("maybe")
+
+
+def test_the_neural_backend_fine_tunes_its_last_weights_and_starts_from_a_checkpoint(tmp_path):
+    backend, margin = _tiny_neural()
+    assert backend.update(margin).strategy == "train"
+    first = {k: v.clone() for k, v in backend.result.model.state_dict().items()}
+    second = backend.compute(margin)
+    assert second.strategy == "fine-tune" and second.iterations == 5
+    moved = max(float((second.model.state_dict()[k] - v).abs().max()) for k, v in first.items())
+    assert 0 < moved < 1.0                                           # a few steps from the last weights
+    path = tmp_path / "neural_value.pt"
+    torch.save(backend.result.model.state_dict(), path)
+    warm, _ = _tiny_neural(checkpoint=str(path))
+    assert warm.pretrained and all(torch.equal(warm.model.state_dict()[k], v) for k, v in first.items())
+    assert warm.update(margin).strategy == "fine-tune" and warm.result.iterations == 5
