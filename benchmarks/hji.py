@@ -3,7 +3,8 @@
     python benchmarks/hji.py --json out.json [--grids 81x81x40,101x101x64] [--repeats 3]
 
 Unicycle v∈[0.1, 1], |ω| ≤ 1, d_max = 0.1; 8 × 8 m room with walls and two obstacles; WENO3 + TVD-RK3
-for both tools; both stop when max|ΔV| < 1e-3 on the band |V| < 0.2 between 0.5 s chunks with no sign flip.
+for both tools (and ours with TVD-RK2, ``eager+rk2``, the grid backend's setting: the steady tube does not
+depend on the order); both stop when max|ΔV| < 1e-3 on the band |V| < 0.2 between 0.5 s chunks with no sign flip.
 Timed, median of ``--repeats`` after one warm-up (JIT / torch.compile time reported separately):
 cold solve; warm start after adding a 1 × 1 m box (hj_reachability and ours from min(V_old, g_new) over
 the whole grid); our local update; the removal of the box again (a lifted constraint: the failure set
@@ -31,7 +32,8 @@ from solvers.dynamics import Unicycle3D  # noqa: E402
 from solvers.grid import Grid, signed_distance  # noqa: E402
 from solvers.hji import HJISolver  # noqa: E402
 
-VARIANTS = {"eager": {}, "compiled": {"compile": True}, "compiled+cap": {"compile": True, "margin_cap": 0.5}}
+VARIANTS = {"eager": {}, "eager+rk2": {"time_order": 2}, "compiled": {"compile": True},
+            "compiled+cap": {"compile": True, "margin_cap": 0.5}}
 
 
 def median_time(fn, repeats):
