@@ -38,6 +38,8 @@ def test_a_cold_solve_converges_to_a_tube_that_contains_the_failure_set(tiny):
     grid, solver, g_old, _, cold, _ = tiny
     assert cold.strategy == "cold" and cold.converged and cold.iterations > 0 and cold.window is None
     assert math.isclose(cold.tau, cold.iterations * solver.dt, rel_tol=1e-6)
+    checks = cold.tau / solver.settings.check_every                  # convergence is tested every 0.5 s of τ
+    assert cold.tau > 2 * solver.settings.check_every and checks - math.floor(checks) < solver.dt / 0.5
     g3 = g_old[..., None].expand(grid.shape)
     assert torch.equal(cold.margin, g3.contiguous())
     assert (cold.values <= g3 + 1e-6).all()                           # V ≤ g: never safer than the margin
@@ -64,9 +66,11 @@ def test_a_grown_set_is_a_local_update_that_matches_the_cold_solve(tiny):
     (x0, x1), (y0, y1), (t0, t1) = local.window
     assert 0 < x0 < 20 and 23 <= x1 <= 31 and 0 < y0 < 20 and 23 <= y1 <= 31 and (t0, t1) == (0, 12)
     assert local.iterations < cold_new.iterations
-    assert _agree(local.values, cold_new.values) >= 0.995
+    assert _agree(local.values, cold_new.values) == 1.0
     band = torch.minimum(local.values.abs(), cold_new.values.abs()) < 0.2     # where the filter reads it
-    assert float((local.values - cold_new.values).abs()[band].max()) < 0.05
+    assert float((local.values - cold_new.values).abs()[band].max()) < 0.015  # without growth: 0.02
+    grew = (solver.prepare_margin(g_new) - cold.margin) < -1e-6
+    assert solver._bounding_window(grew).bounds[0] == (10, 27) and (x1, y1) == (31, 31)   # it had to grow
     assert torch.equal(local.values[:x0], cold.values[:x0])            # outside the window: frozen
 
 
@@ -76,8 +80,9 @@ def test_without_local_a_grown_set_is_a_full_warm_start(tiny):
     assert warm.strategy == "warm" and warm.window is None and warm.converged
     assert warm.note.startswith("the failure set grew: warm start from min(V_old, g_new)")
     assert _agree(warm.values, cold_new.values) >= 0.995 and warm.iterations < cold_new.iterations
-    plain = HJISolver(DYN, grid).solve(g_new, init=cold.values)        # a plain tensor: min(init, g) warm start
+    plain = HJISolver(DYN, grid).solve(g_new, init=cold.values.double())   # a plain tensor: min(init, g) warm start
     assert plain.strategy == "warm" and _agree(plain.values, cold_new.values) >= 0.995
+    assert plain.values.dtype == grid.dtype
 
 
 def test_a_shrunk_set_is_solved_cold(tiny):
@@ -112,6 +117,8 @@ def test_margins_are_broadcast_capped_and_checked(tiny):
             solver.solve(bad)
     with pytest.raises(ValueError, match="do not match"):
         solver.solve(g_old, init=SolveResult(cold.values[:5], 0, 0.0, True, 0.0, cold.margin[:5]))
+    with pytest.raises(ValueError, match="^tol must be positive, got 0"):
+        HJISolver(DYN, grid, tol=0)
     with pytest.raises(ValueError, match="states"):
         HJISolver(DYN, Grid([0, 0], [1, 1], (5, 5), periodic_dims=()))
 
@@ -172,6 +179,12 @@ def test_a_window_face_moves_out_only_where_values_near_it_changed_in_the_band(t
     ref_wide = torch.zeros(28, 10, 12)
     assert grown(0.05, (27, 5, 3), ref=ref_wide, w=wide) == ((2, 31), (10, 20), (0, 12))
     assert grown(0.05, (0, 5, 3), ref=ref_wide, w=Window(((0, 28), (10, 20), (0, 12)))) == ((0, 28), (10, 20), (0, 12))
+    assert grown(0.05, (0, 5, 3), w=Window(((7, 17), (10, 20), (0, 12)))) == ((0, 17), (10, 20), (0, 12))  # 1: snapped
+    big = Grid([-6.0, -6.0, -math.pi], [6.0, 6.0, math.pi], (61, 61, 12))
+    assert grown(0.05, (0, 5, 3), s=HJISolver(DYN, big), ref=torch.zeros(30, 10, 12),
+                 w=Window(((10, 40), (10, 20), (0, 12)))) == ((2, 40), (10, 20), (0, 12))             # 0.25 · 30 → 8
+    compiled = HJISolver(DYN, big, compile=True)
+    assert all((b - a) % 8 == 0 for a, b in grown(0.05, (0, 5, 3), s=compiled, w=window)[:2])
     assert HJISolver(DYN, grid)._grow(Window(((10, 20), (10, 20), (0, 12))), reference + 0.05, reference).bounds == \
         ((10 - step, 20 + step), (10 - step, 20 + step), (0, 12))                      # every face, θ whole
 
