@@ -234,7 +234,8 @@ def _tiny_neural(shift="auto", hold=None, checkpoint=None, bound=0.0):
     dyn = Unicycle3D(0.0, 0.5, 1.0, 0.1)
     backend = NeuralBackend(dyn, grid, dict(hidden=16, tau_max=1.0), dict(steps=30, pretrain_steps=5, batch=256),
                             dict(steps=5, seconds=None),
-                            dict(samples=128, horizon=0.5, false_safe_bound=bound, shift=shift),
+                            dict(samples=128, horizon=0.5, false_safe_bound=bound,
+                                 **({} if shift is None else {"shift": shift})),
                             checkpoint=checkpoint, hold=hold, level=0.1)
     return backend, margin
 
@@ -242,14 +243,14 @@ def _tiny_neural(shift="auto", hold=None, checkpoint=None, bound=0.0):
 def test_the_neural_shift_is_applied_as_configured_and_the_published_value_is_min_of_network_and_margin():
     from safelang.safety.filter import HoldCheck
 
-    for shift in ("auto", True, False):
+    for shift in ("auto", True, False, None):                         # None: not given, which means auto
         for hold in (None, HoldCheck(Unicycle3D(0.0, 0.5, 1.0, 0.1), 0.1, 8, 0.04)):
             backend, margin = _tiny_neural(shift, hold)
             update = backend.compute(margin)
             backend.publish(update)
             c = update.calibration
             assert c.delta > 0                                        # an untrained network needs a shift
-            applied = shift is True or (shift == "auto" and hold is None)
+            applied = shift is True or (shift in ("auto", None) and hold is None)
             assert update.delta == backend.delta == (c.delta if applied else 0.0)
             assert backend.diagnostics() == {"backend": "neural", "verified": hold is not None, "neural_calibration": {
                 "delta": update.delta, "calibrated_delta": c.delta, "false_safe_rate": c.false_safe_rate,
