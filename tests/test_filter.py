@@ -268,10 +268,12 @@ def test_the_successor_bound_is_the_worst_corner_of_the_disturbance_box_and_nan_
     for field, worst in ((lambda x: x[..., 0], end[0] - rx), (lambda x: -x[..., 0], -end[0] - rx),
                          (lambda x: x[..., 1], end[1] - ry), (lambda x: -x[..., 1], -end[1] - ry)):
         assert float(check.successor(field, arc)) == pytest.approx(float(worst), abs=1e-6)
+    # (A) subtracts what the disturbance can add by each sample time: at a constant margin, the most (at dt)
+    assert float(check.contact(lambda x: torch.full(x.shape[:-1], 0.5), arc)) == pytest.approx(0.5 - math.hypot(rx, ry))
     nan = lambda x: torch.full(x.shape[:-1], float("nan"))
     assert torch.isneginf(check.successor(nan, arc)).all() and torch.isneginf(check.contact(nan, arc)).all()
-    assert torch.equal(check.bang_bang_actions(),
-                       torch.tensor([[0.1, -1.0], [0.1, 0.0], [0.1, 1.0], [1.0, -1.0], [1.0, 0.0], [1.0, 1.0]]))
+    assert torch.equal(HoldCheck(Unicycle3D(0.1, 0.8, 1.2, 0.1), 0.1).bang_bang_actions(),
+                       torch.tensor([[0.1, -1.2], [0.1, 0.0], [0.1, 1.2], [0.8, -1.2], [0.8, 0.0], [0.8, 1.2]]))
 
 
 def test_closest_keeps_the_reserve_strictly():
