@@ -71,7 +71,10 @@ def test_both_backends_are_the_protocol_and_fail_closed(kind):
         backend.publish(bad)
     assert torch.equal(backend.values, kept)                                 # the last valid value stays
     report = backend.update(torch.full((30, 30), float("nan")))
-    assert not report.ok and report.error and torch.equal(backend.values, kept)
+    assert report.ok is False and report.error and torch.equal(backend.values, kept)
+    assert backend.value(s.double()).dtype == torch.float32                  # answers in the backend's dtype
+    k = 5                                                                     # θ node 5 of 8: −π + 5 · 2π/8
+    assert torch.equal(backend.unsafe_slice(-math.pi + k * 2 * math.pi / 8 + 0.1), backend.values[..., k] <= 0)
 
 
 def test_a_removal_update_is_the_cold_solve_of_the_smaller_set(walled_room):
@@ -283,3 +286,43 @@ def test_the_neural_backend_fine_tunes_its_last_weights_and_starts_from_a_checkp
     warm, _ = _tiny_neural(checkpoint=str(path))
     assert warm.pretrained and all(torch.equal(warm.model.state_dict()[k], v) for k, v in first.items())
     assert warm.update(margin).strategy == "fine-tune" and warm.result.iterations == 5
+
+
+def test_grid_diagnostics_and_an_unchanged_margin_keep_the_warm_start(walled_room):
+    cfg, spec, backend, walls = walled_room
+    r = backend.result
+    assert backend.diagnostics() == {"backend": "grid", "sampled_data": True, "tau_s": float(r.tau),
+                                     "converged": bool(r.converged)}
+    fresh = GridBackend(backend.dynamics, backend.grid)
+    assert fresh.diagnostics() == {"backend": "grid", "sampled_data": False, "tau_s": None, "converged": None}
+    margin = r.margin[..., 0]
+    assert backend.update(margin).strategy == "unchanged" and backend.result is not None
+    grown = signed_distance(rasterize(walls + [Box("new", (2.0, 1.5), (0.4, 0.4), 0.1)], spec), backend.grid,
+                            robot_radius=0.18)
+    assert backend.update(grown).strategy == "local"                        # still warm after "unchanged"
+
+
+def test_without_the_hold_the_dynamics_alone_keys_the_cache(tmp_path):
+    _, _, a, margin = _setup(tmp_path, "brt.sampled_data.enabled=false")
+    a.update(margin)
+    _, _, b, _ = _setup(tmp_path, "brt.sampled_data.enabled=false", "robot.d_max=0.05")
+    b.update(margin)
+    assert len(list(tmp_path.glob("*.pt"))) == 2 and "value cache" not in b.result.note
+
+
+def test_the_source_digest_covers_every_file_of_the_solver(tmp_path, monkeypatch):
+    import safelang.safety.backends.cache as cache
+
+    for name in cache.SOURCES:
+        path = tmp_path / name
+        if name.endswith(".py"):
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text("x = 1\n")
+        else:
+            (path / "sub").mkdir(parents=True)
+            (path / "a.py").write_text("a = 1\n")
+            (path / "sub" / "b.py").write_text("b = 1\n")
+    monkeypatch.setattr(cache, "_ROOT", tmp_path)
+    before = cache.source_digest()
+    (tmp_path / "solvers" / "hji" / "sub" / "b.py").write_text("b = 2\n")
+    assert cache.source_digest() != before

@@ -351,6 +351,8 @@ def test_nominal_adversaries():
 
 def test_disturbances_push_toward_the_wall_and_the_hold_is_integrated_exactly():
     adv = Adversary(_PassThrough(), [WALL], 0.2, substeps=10)
+    assert {tuple(p) for p in (adv._pushes / 0.1).round().int().tolist()} == \
+        {(sx, sy) for sx in (-1, 0, 1) for sy in (-1, 0, 1) if sx or sy} and len(adv._pushes) == 8
     pose = torch.tensor([[2.0, 1.0, math.pi / 2], [3.0, 2.5, 0.0]], dtype=torch.float64)
     torch.testing.assert_close(adv._toward(pose), torch.tensor([[0.1, 0.0], [0.0, -0.1]], dtype=torch.float64))
     action = torch.tensor([[0.5, 0.0], [0.5, 0.0]], dtype=torch.float64)
@@ -375,6 +377,10 @@ def test_the_harness_finds_entries_when_the_filter_lets_the_robot_in(disturbance
     assert stats.worst_clearance < -0.1 and stats.active_share == 0.0
     slow = Adversary(_PassThrough(brake=True), [WALL], 0.2, seed=0).run(starts, "straight", disturbance, steps=15)
     assert slow.entries == 0 and 0.0 < slow.worst_clearance < 0.7 and slow.active_share == 1.0
+    if disturbance == "corners":                          # random corners, not the value's worst case
+        short = [Adversary(_PassThrough(), [WALL], 0.2, seed=0).run(starts, "straight", d, steps=8)
+                 for d in ("corners", "value")]
+        assert short[0].worst_clearance > short[1].worst_clearance
     with pytest.raises(ValueError, match="disturbance 'gust'"):
         Adversary(_PassThrough(), [WALL], 0.2).run(starts, "straight", "gust", steps=1)
 
@@ -384,6 +390,8 @@ def test_safe_starts_are_called_safe_and_clear():
     starts = safe_starts(filt, [WALL], 0.2, (0.0, 0.0), (6.0, 2.0), 50, seed=2)
     assert starts.shape == (50, 3) and starts.dtype == torch.float64
     assert (filt.backend.value(starts.float()) > 0.3).all() and (clearance(starts[:, :2].numpy(), [WALL], 0.2) > 0).all()
-    assert starts[:, 0].min() < 1.0 and starts[:, 0].max() > 5.0 and starts[:, 2].abs().max() > 2.5    # spread out
+    assert starts[:, 0].min() < 1.0 and starts[:, 0].max() > 5.0                                    # spread out
+    assert starts[:, 2].min() < -2.5 and starts[:, 2].max() > 2.5
+    assert torch.equal(starts, safe_starts(filt, [WALL], 0.2, (0.0, 0.0), (6.0, 2.0), 50, seed=2))  # seeded
     with pytest.raises(ValueError, match="found only 0 of 5 states"):
         safe_starts(filt, [WALL], 0.2, (2.9, 0.0), (3.1, 2.0), 5)
