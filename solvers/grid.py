@@ -171,15 +171,15 @@ def signed_distance(occupied: np.ndarray | Tensor, grid: Grid, robot_radius: flo
         raise ValueError(f"signed_distance needs square cells, got spacing {hx} x {hy}")
     free = (~occ).astype(np.uint8)
     big = float(np.hypot(*occ.shape)) * hx
-    if occ.any():
-        dist_to_occ = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE).astype(np.float64) * hx
-    else:
-        dist_to_occ = np.full(occ.shape, big)
-    if (~occ).any():
-        dist_to_free = cv2.distanceTransform(occ.astype(np.uint8), cv2.DIST_L2,
-                                             cv2.DIST_MASK_PRECISE).astype(np.float64) * hx
-    else:
-        dist_to_free = np.full(occ.shape, big)
+    ipp = cv2.ipp.useIPP()
+    cv2.ipp.setUseIPP(False)        # IPP's transform depends on the buffer's alignment in the last bit
+    try:
+        dist_to_occ = (cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE).astype(np.float64) * hx
+                       if occ.any() else np.full(occ.shape, big))
+        dist_to_free = (cv2.distanceTransform(occ.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+                        .astype(np.float64) * hx if (~occ).any() else np.full(occ.shape, big))
+    finally:
+        cv2.ipp.setUseIPP(ipp)
     sd = np.where(occ, -(dist_to_free - 0.5 * hx), dist_to_occ - 0.5 * hx)
     if outside_is_failure:
         x = np.linspace(grid.lo[0], grid.hi[0], grid.shape[0])[:, None]

@@ -105,3 +105,19 @@ def test_margin_input_errors():
     assert broadcast_margin(torch.zeros(21, 21), g).shape == g.shape
     with pytest.raises(ValueError, match="fits neither"):
         broadcast_margin(torch.zeros(21, 4), g)
+
+
+def test_signed_distance_is_bit_reproducible_whatever_the_buffer_alignment():
+    """The same occupancy gives the same margin to the last bit (a value-cache key hashes its bytes): OpenCV's
+    IPP transform differed in the last bit with the input buffer's alignment."""
+    grid = Grid([0.05, 0.05], [8.95, 3.95], (90, 40), periodic_dims=())
+    occ = np.zeros((90, 40), bool)
+    occ[:, :1] = occ[:, -1:] = occ[:1] = occ[-1:] = True
+    occ[60:72, 1:8] = occ[15:22, 30:36] = occ[80:85, 30:35] = True
+    margins = []
+    for offset in range(16):
+        buf = np.zeros(occ.size + 64, bool)
+        view = buf[offset:offset + occ.size].reshape(occ.shape)
+        view[:] = occ
+        margins.append(signed_distance(view, grid, robot_radius=0.18))
+    assert all(torch.equal(m, margins[0]) for m in margins)
