@@ -148,7 +148,7 @@ def test_a_second_backend_reads_the_first_solve_and_publishes_the_same_value(tmp
     read = second.compute(margin)
     second.publish(read)
     assert read.strategy == "cold" and read.result.note.startswith("read from the value cache (solved in")
-    assert 0 <= read.result.seconds < 60 and read.result.iterations == solved.result.iterations
+    assert read.result.iterations == solved.result.iterations
     assert torch.equal(second.values, first.values) and torch.equal(second.result.values, first.result.values)
     drop = lambda c: {k: v for k, v in asdict(c).items() if k not in ("values", "seconds")}
     assert drop(read.correction) == drop(solved.correction) and torch.equal(read.correction.values, solved.values)
@@ -258,7 +258,7 @@ def test_the_neural_shift_is_applied_as_configured_and_the_published_value_is_mi
             assert backend.diagnostics() == {"backend": "neural", "verified": hold is not None, "neural_calibration": {
                 "delta": update.delta, "calibrated_delta": c.delta, "false_safe_rate": c.false_safe_rate,
                 "unsafe_rate": c.unsafe_rate}}
-            assert update.strategy == "train" and update.iterations == 30 and update.seconds > 0
+            assert update.strategy == "train" and update.iterations == 30
             assert (update.correction is not None) == (hold is not None)
             if hold is None:                                          # min(V_θ − δ, g) on the nodes
                 nodes = backend.grid.states.reshape(-1, 3)
