@@ -1,13 +1,16 @@
-"""MPPI benchmark: this planner vs pytorch_mppi on the same unicycle navigation problem.
+"""MPPI benchmark: this planner vs pytorch_mppi on the same unicycle navigation problems.
 
-    python benchmarks/mppi.py --json out.json [--samples 1024,4096,16384] [--repeats 30]
+    python benchmarks/mppi.py --json out.json [--samples 1024,4096,16384] [--repeats 7] [--calls 20]
 
-8 × 8 m room as an 80 × 80 occupancy grid at 0.1 m with a wall between start and goal; cost = Σ_t distance
-to goal + 1e4 · occupancy (bilinear), the same for both tools; T = 30, dt = 0.1, Σ = diag(0.5², 0.8²),
-noise mean (0.3, 0), λ = 1, γ = λ, v ∈ [0, 1], |ω| ≤ 1; torch.set_num_threads(2). Reports the median time
-per ``command()`` after warm-up (ours eager and torch.compile'd, compile excluded), B = 16 robots ×
-K = 1024 in one call (ours), and — so that quality is not
-traded for speed — the mean distance to the goal and the collisions over a short closed-loop rollout.
+Two 8 × 8 m rooms as 80 × 80 occupancy grids at 0.1 m: ``wall`` (a wall between start and goal) and
+``scattered`` (14 seeded boxes between them); cost = Σ_t distance to goal + 1e4 · occupancy (bilinear), the
+same for both tools; T = 30, dt = 0.1, Σ = diag(0.5², 0.8²), noise mean (0.3, 0), λ = 1, γ = λ, v ∈ [0, 1],
+|ω| ≤ 1; torch.set_num_threads(2). Timing: per map and K, ``--repeats`` rounds, each round timing
+``--calls`` ``command()`` calls of every tool in turn (ours eager, ours torch.compile'd — compile excluded —
+and pytorch_mppi), so load on the machine hits all tools alike; a tool's time is the median over rounds of
+its per-round median, the speed-up the median of the per-round ratios (its minimum is printed too). Also
+B = 16 robots × K = 1024 in one call (ours), and — so that quality is not traded for speed — the mean and
+final distance to the goal and the collisions over a closed-loop rollout on each map.
 """
 from __future__ import annotations
 
@@ -33,24 +36,42 @@ SIGMA, MU = (0.5, 0.8), (0.3, 0.0)
 DYN = Unicycle3D(0.0, 1.0, 1.0, 0.0)
 
 
-def occupancy() -> np.ndarray:
+def occupancy(name: str = "wall") -> np.ndarray:
+    """The ``(80, 80)`` occupancy of map ``name`` (``wall`` or ``scattered``), cells of 0.1 m, state order."""
     occ = np.zeros((80, 80), np.float32)
     occ[:, :2] = occ[:, -2:] = occ[:2, :] = occ[-2:, :] = 1.0       # walls
-    occ[35:40, 15:65] = 1.0                                          # the wall between start and goal
+    if name == "wall":
+        occ[35:40, 15:65] = 1.0                                      # the wall between start and goal
+    elif name == "scattered":
+        rng = np.random.default_rng(3)
+        placed = 0
+        while placed < 14:
+            (cx, cy), (w, h) = rng.uniform(1.0, 7.0, 2), rng.uniform(0.3, 0.8, 2)
+            if min(np.hypot(cx - START[0], cy - START[1]), np.hypot(cx - GOAL[0], cy - GOAL[1])) < 0.9:
+                continue                                             # keep start and goal free
+            i0, i1 = int((cx - w / 2) / RES), int(np.ceil((cx + w / 2) / RES))
+            j0, j1 = int((cy - h / 2) / RES), int(np.ceil((cy + h / 2) / RES))
+            occ[i0:i1, j0:j1] = 1.0
+            placed += 1
+    else:
+        raise ValueError(f"unknown map {name!r}: wall or scattered")
     return occ
 
 
-def ours(K: int, seed: int = 0, compile: bool = False, device: str | torch.device | None = None) -> MPPI:
-    occ = occupancy()
-    cost = CostSum([GoalDistance(GOAL), MapCollision(occ, ORIGIN, RES, weight=1e4)])
+MAPS = ("wall", "scattered")
+
+
+def ours(K: int, seed: int = 0, compile: bool = False, device: str | torch.device | None = None,
+         map_name: str = "wall") -> MPPI:
+    cost = CostSum([GoalDistance(GOAL), MapCollision(occupancy(map_name), ORIGIN, RES, weight=1e4)])
     return MPPI(DYN, cost, num_samples=K, horizon=T, dt=DT, noise_sigma=SIGMA, noise_mu=MU, temperature=1.0,
                 control_cost=1.0, seed=seed, compile=compile, device=device)          # γ = λ, as pytorch_mppi
 
 
-def reference(K: int):
+def reference(K: int, map_name: str = "wall"):
     from pytorch_mppi import MPPI as ReferenceMPPI
 
-    occ = torch.as_tensor(occupancy())
+    occ = torch.as_tensor(occupancy(map_name))
     goal = torch.tensor(GOAL)
 
     def dynamics(s, a):
@@ -67,19 +88,32 @@ def reference(K: int):
                          u_max=torch.tensor([1.0, 1.0]))
 
 
-def time_commands(planner, state, repeats: int) -> float:
-    for _ in range(3):
+def time_commands(planner, state, calls: int, warmup: int = 3) -> float:
+    """Median seconds of ``calls`` ``command(state)`` calls after ``warmup`` untimed ones."""
+    for _ in range(warmup):
         planner.command(state)
     times = []
-    for _ in range(repeats):
+    for _ in range(calls):
         t0 = time.perf_counter()
         planner.command(state)
         times.append(time.perf_counter() - t0)
     return statistics.median(times)
 
 
-def closed_loop(planner, steps: int) -> dict:
-    occ = torch.as_tensor(occupancy())
+def interleaved(planners: dict, state, repeats: int, calls: int) -> dict[str, list[float]]:
+    """Per-round medians [s] of every planner, the planners timed in turn within each round."""
+    for planner in planners.values():
+        for _ in range(3):                                           # warm-up (and compilation)
+            planner.command(state)
+    rounds: dict[str, list[float]] = {name: [] for name in planners}
+    for _ in range(repeats):
+        for name, planner in planners.items():
+            rounds[name].append(time_commands(planner, state, calls, warmup=1))
+    return rounds
+
+
+def closed_loop(planner, steps: int, map_name: str = "wall") -> dict:
+    occ = torch.as_tensor(occupancy(map_name))
     s = torch.tensor(START)
     dist, hits = [], 0
     for _ in range(steps):
@@ -94,7 +128,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", type=Path)
     ap.add_argument("--samples", default="1024,4096,16384")
-    ap.add_argument("--repeats", type=int, default=30)
+    ap.add_argument("--maps", default=",".join(MAPS))
+    ap.add_argument("--repeats", type=int, default=7, help="interleaved rounds (the issue asks for >= 5)")
+    ap.add_argument("--calls", type=int, default=20, help="timed command() calls per tool and round")
     ap.add_argument("--rollout-steps", type=int, default=100)
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args(argv)
@@ -106,36 +142,47 @@ def main(argv=None):
         print("pytorch_mppi is not installed (pip install -e .[bench]); timing ours only")
         have_ref = False
     state = torch.tensor(START)
-    rows = []
-    for K in (int(k) for k in args.samples.split(",")):
-        row = {"K": K, "ours_ms": 1e3 * time_commands(ours(K), state, args.repeats),
-               "ours_compiled_ms": 1e3 * time_commands(ours(K, compile=True), state, args.repeats)}
+    rows, quality = [], {}
+    for map_name in args.maps.split(","):
+        for K in (int(k) for k in args.samples.split(",")):
+            planners = {"ours": ours(K, map_name=map_name), "ours_compiled": ours(K, compile=True, map_name=map_name)}
+            if have_ref:
+                planners["pytorch_mppi"] = reference(K, map_name)
+            rounds = interleaved(planners, state, args.repeats, args.calls)
+            row = {"map": map_name, "K": K, "rounds": rounds}
+            row.update({f"{name}_ms": 1e3 * statistics.median(r) for name, r in rounds.items()})
+            if have_ref:
+                for name, key in (("ours", "speedup"), ("ours_compiled", "speedup_compiled")):
+                    ratios = [ref / t for ref, t in zip(rounds["pytorch_mppi"], rounds[name])]
+                    row[key], row[key + "_min"] = statistics.median(ratios), min(ratios)
+            rows.append(row)
+        quality[map_name] = {"ours": closed_loop(ours(1024, map_name=map_name), args.rollout_steps, map_name),
+                             "ours (compiled)": closed_loop(ours(1024, compile=True, map_name=map_name),
+                                                            args.rollout_steps, map_name)}
         if have_ref:
-            row["pytorch_mppi_ms"] = 1e3 * time_commands(reference(K), state, args.repeats)
-            row["speedup"] = row["pytorch_mppi_ms"] / row["ours_ms"]
-            row["speedup_compiled"] = row["pytorch_mppi_ms"] / row["ours_compiled_ms"]
-        rows.append(row)
+            quality[map_name]["pytorch_mppi"] = closed_loop(reference(1024, map_name), args.rollout_steps, map_name)
     states16 = state.expand(16, 3).contiguous()
-    batch = {"B": 16, "K": 1024, "ours_ms": 1e3 * time_commands(ours(1024), states16, args.repeats),
-             "ours_compiled_ms": 1e3 * time_commands(ours(1024, compile=True), states16, args.repeats)}
-    quality = {"ours": closed_loop(ours(1024), args.rollout_steps),
-               "ours (compiled)": closed_loop(ours(1024, compile=True), args.rollout_steps)}
-    if have_ref:
-        quality["pytorch_mppi"] = closed_loop(reference(1024), args.rollout_steps)
+    batch = {"B": 16, "K": 1024, "ours_ms": 1e3 * time_commands(ours(1024), states16, args.calls),
+             "ours_compiled_ms": 1e3 * time_commands(ours(1024, compile=True), states16, args.calls)}
     nan = float("nan")
-    print("K | ours ms/command | ours compiled | pytorch_mppi | speed-up | speed-up compiled")
-    print("--- | --- | --- | --- | --- | ---")
+    print(f"median of {args.repeats} interleaved rounds x {args.calls} calls; speed-up = median (min) of the rounds' ratios")
+    print("map | K | ours ms/command | ours compiled | pytorch_mppi | speed-up | speed-up compiled")
+    print("--- | --- | --- | --- | --- | --- | ---")
     for r in rows:
-        print(f"{r['K']} | {r['ours_ms']:.2f} | {r['ours_compiled_ms']:.2f} | {r.get('pytorch_mppi_ms', nan):.2f} | "
-              f"{r.get('speedup', nan):.1f} | {r.get('speedup_compiled', nan):.1f}")
+        print(f"{r['map']} | {r['K']} | {r['ours_ms']:.2f} | {r['ours_compiled_ms']:.2f} | "
+              f"{r.get('pytorch_mppi_ms', nan):.2f} | {r.get('speedup', nan):.1f} ({r.get('speedup_min', nan):.1f}) | "
+              f"{r.get('speedup_compiled', nan):.1f} ({r.get('speedup_compiled_min', nan):.1f})")
     print(f"\nB=16 robots × K=1024 in one call (ours): {batch['ours_ms']:.2f} ms, compiled {batch['ours_compiled_ms']:.2f} ms")
-    print(f"\nclosed loop, K=1024, {args.rollout_steps} steps: tool | mean distance to goal [m] | final [m] | collisions")
-    for name, q in quality.items():
-        print(f"{name} | {q['mean_distance_to_goal']:.3f} | {q['final_distance']:.3f} | {q['collisions']}")
+    print(f"\nclosed loop, K=1024, {args.rollout_steps} steps: map | tool | mean distance to goal [m] | final [m] | collisions")
+    print("--- | --- | --- | --- | ---")
+    for map_name, tools in quality.items():
+        for name, q in tools.items():
+            print(f"{map_name} | {name} | {q['mean_distance_to_goal']:.3f} | {q['final_distance']:.3f} | {q['collisions']}")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"threads": args.threads, "torch": torch.__version__, "T": T,
-                                         "rows": rows, "batch": batch, "closed_loop": quality}, indent=2))
+                                         "repeats": args.repeats, "calls": args.calls, "rows": rows,
+                                         "batch": batch, "closed_loop": quality}, indent=2))
         print(f"wrote {args.json}")
 
 

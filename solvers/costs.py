@@ -49,6 +49,12 @@ def _goal_tensor(goal, like: Tensor) -> Tensor:
     return g.reshape(*g.shape[:-1], *([1] * (like.ndim - g.ndim)), 2) if g.ndim > 1 else g
 
 
+def _distance(p: Tensor, goal: Tensor) -> Tensor:
+    """``‖p − goal‖`` ``(...)`` for positions ``(..., 2)``, component by component (``hypot`` runs over the
+    rollout's contiguous x and y planes; a norm over a last axis of 2 does not)."""
+    return torch.hypot(p[..., 0] - goal[..., 0], p[..., 1] - goal[..., 1])
+
+
 class GoalDistance:
     """``weight · Σ_{t=1..T} ‖p_t − goal‖`` — the paper's cost to goal, summed over the rollout."""
 
@@ -57,7 +63,7 @@ class GoalDistance:
 
     def __call__(self, states: Tensor, actions: Tensor, context: PlanContext | None = None) -> Tensor:
         p = states[..., 1:, :2]
-        return self.weight * (p - _goal_tensor(_goal(self.goal, context), p)).norm(dim=-1).sum(-1)
+        return self.weight * _distance(p, _goal_tensor(_goal(self.goal, context), p)).sum(-1)
 
 
 class TerminalGoal:
@@ -68,7 +74,7 @@ class TerminalGoal:
 
     def __call__(self, states: Tensor, actions: Tensor, context: PlanContext | None = None) -> Tensor:
         p = states[..., -1:, :2]
-        return self.weight * (p - _goal_tensor(_goal(self.goal, context), p)).norm(dim=-1).squeeze(-1)
+        return self.weight * _distance(p, _goal_tensor(_goal(self.goal, context), p)).squeeze(-1)
 
 
 def finite_cost_to_go(distance: Tensor, resolution: float) -> Tensor:
@@ -108,6 +114,29 @@ class ControlEffort:
         return (w * actions.square()).sum(-1).sum(-1)
 
 
+def _bilinear_zeros(image: Tensor, coords: Tensor) -> Tensor:
+    """``grid_sample`` of ``image`` ``(N, C, H_in, W_in)`` at ``coords`` ``(N, H, W, 2)`` in [-1, 1] → ``(N, C, H, W)``
+    (bilinear, zero padding, ``align_corners=False``)."""
+    return torch.nn.functional.grid_sample(image, coords, mode="bilinear", padding_mode="zeros", align_corners=False)
+
+
+@torch.library.custom_op("safelang::bilinear_zeros", mutates_args=())
+def _grid_sample(image: Tensor, coords: Tensor) -> Tensor:
+    """:func:`_bilinear_zeros` as one opaque op under ``torch.compile``: Inductor's decomposition of
+    ``grid_sample`` into gathers is 3× slower on the CPU than ATen's kernel (measured, 123 k points)."""
+    return _bilinear_zeros(image, coords)
+
+
+@_grid_sample.register_fake
+def _(image: Tensor, coords: Tensor) -> Tensor:
+    return image.new_empty(image.shape[0], image.shape[1], coords.shape[1], coords.shape[2])
+
+
+def _to_unit(x: Tensor, origin: float, extent: float) -> Tensor:
+    """World coordinates [m] → grid_sample's [-1, 1] over ``[origin, origin + extent]``; NaN → 2, clamped to ±2."""
+    return (x * (2.0 / extent)).add_(-2.0 * origin / extent - 1.0).nan_to_num_(nan=2.0).clamp_(-2.0, 2.0)
+
+
 def bilinear_lookup(grid: Tensor, origin: Sequence[float], resolution: float, xy: Tensor,
                     outside: float = 1.0) -> Tensor:
     """Bilinear interpolation of a cell-centred 2D map at world positions (one ``grid_sample`` kernel).
@@ -120,17 +149,14 @@ def bilinear_lookup(grid: Tensor, origin: Sequence[float], resolution: float, xy
     """
     W, H = grid.shape
     batch = xy.shape[:-1]
-    flat = xy.reshape(1, 1, -1, 2)
     # grid_sample's (x, y) index (width, height) = (iy, ix); align_corners=False puts ±1 at the outer
-    # cell edges, i.e. cell centres at (i + 0.5) · resolution — this map convention
-    ix = (flat[..., 0] - origin[0]) / (resolution * W) * 2.0 - 1.0
-    iy = (flat[..., 1] - origin[1]) / (resolution * H) * 2.0 - 1.0
-    bad = torch.isnan(ix) | torch.isnan(iy)
-    coords = torch.stack([iy, ix], -1).nan_to_num(nan=2.0)
+    # cell edges, i.e. cell centres at (i + 0.5) · resolution — this map convention. NaN goes to 2 (beyond
+    # the edge: ``outside``); ±inf and far-off positions are clamped there too (no integer overflow).
+    ix = _to_unit(xy[..., 0], origin[0], resolution * W)
+    iy = _to_unit(xy[..., 1], origin[1], resolution * H)
     image = (grid - outside).reshape(1, 1, W, H).to(xy.dtype)          # zero padding = ``outside``
-    v = torch.nn.functional.grid_sample(image, coords, mode="bilinear", padding_mode="zeros",
-                                        align_corners=False).reshape(-1) + outside
-    v = torch.where(bad.reshape(-1), torch.full_like(v, outside), v)
+    sample = _grid_sample if torch.compiler.is_compiling() else _bilinear_zeros
+    v = sample(image, torch.stack([iy, ix], -1).reshape(1, 1, -1, 2)).reshape(-1).add_(outside)
     return v.reshape(batch)
 
 

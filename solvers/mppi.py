@@ -50,8 +50,8 @@ class MPPI:
         seed: robot ``b`` draws its noise from a generator seeded ``seed + b``, so a batched call equals
             ``B`` single-robot planners seeded ``seed, seed+1, ...``.
         device, dtype: of the planner's tensors.
-        compile: fuse rollout, cost and update with ``torch.compile`` (seconds to compile per batch size;
-            the cost callable must be traceable).
+        compile: fuse the rollout and the cost with ``torch.compile`` (seconds to compile per batch size;
+            the cost callable must be traceable); the noise and the weighted update stay eager.
     """
 
     def __init__(self, dynamics: ControlAffineDynamics, cost: Cost, num_samples: int = 1024, horizon: int = 30,
@@ -72,6 +72,7 @@ class MPPI:
         hi = dynamics.control_hi if u_max is None else u_max
         self.u_min, self.u_max = torch.as_tensor(lo, **kw).clone(), torch.as_tensor(hi, **kw).clone()
         m = self.u_min.numel()
+        self._bounds = list(zip(self.u_min.tolist(), self.u_max.tolist()))
         if (self.u_min > self.u_max).any():
             raise ValueError(f"u_min {self.u_min.tolist()} exceeds u_max {self.u_max.tolist()}")
         sigma = torch.as_tensor(noise_sigma, dtype=torch.float64)
@@ -80,7 +81,10 @@ class MPPI:
             raise ValueError(f"noise_sigma must be ({m},) standard deviations or a ({m}, {m}) covariance")
         self.noise_chol = torch.linalg.cholesky(cov).to(**kw)
         self.noise_precision = torch.linalg.inv(cov).to(**kw)
+        self._diagonal = bool((cov == torch.diag(cov.diagonal())).all())
+        self._sigma = cov.diagonal().sqrt().tolist()
         self.noise_mu = torch.zeros(m, **kw) if noise_mu is None else torch.as_tensor(noise_mu, **kw)
+        self._mu = self.noise_mu.tolist()
         init = torch.zeros(m, **kw) if u_init is None else torch.as_tensor(u_init, **kw)
         self.u_init = torch.maximum(torch.minimum(init, self.u_max), self.u_min)
         self.smoothing = None
@@ -88,8 +92,9 @@ class MPPI:
             coeffs = savgol_coefficients(int(smoothing), int(smoothing_order))
             self.smoothing = torch.as_tensor(coeffs, **kw).reshape(1, 1, -1)
         self.device, self.dtype = kw["device"], dtype
-        # rollout + cost + update fused by torch.compile (static shapes; the noise is drawn outside it)
-        self._update = torch.compile(self._improve, dynamic=False) if compile else self._improve
+        # rollout + cost fused by torch.compile (static shapes; the noise is drawn outside it)
+        if compile:
+            self._score = torch.compile(self._score, dynamic=False)
         self.U: Tensor | None = None                  # nominal sequence (B, T, m)
         self.last_costs: Tensor | None = None         # sample costs (B, K) of the last command
         self._generators: list[torch.Generator] = []
@@ -109,41 +114,66 @@ class MPPI:
         if self.U is None or self.U.shape[0] != B:
             self.U = self.u_init.expand(B, self.T, -1).clone()
             self._generators = []
-        noise = self._sample(B)                                          # (B, K, T, m)
-        U, costs = self._update(s, self.U, noise, context)
+        noise = self._sample(B)                                          # (B, m, K, T)
+        U, costs = self._improve(s, self.U, noise, context)
         action = U[:, 0].clone()
         self.U = torch.cat([U[:, 1:], self.u_init.expand(B, 1, -1)], 1)
         self.last_costs = costs
         return action[0] if single else action
 
-    def _improve(self, s: Tensor, U: Tensor, noise: Tensor, context=None) -> tuple[Tensor, Tensor]:
-        """One MPPI update of the nominal sequences ``U`` ``(B, T, m)`` from raw ``noise`` ``(B, K, T, m)``
-        at states ``s`` ``(B, n)``: returns the new ``U`` and the sample costs ``(B, K)``."""
+    def _score(self, s: Tensor, nominal: Tensor, noise: Tensor, tilt: Tensor | None, context=None
+               ) -> tuple[Tensor, Tensor]:
+        """Roll out and score the nominal sequences ``nominal`` ``(B, m, T)`` perturbed by ``noise``
+        ``(B, m, K, T)`` at states ``s`` ``(B, n)``: returns the perturbations actually applied (after clamping,
+        ``(B, m, K, T)``) and the sample costs ``(B, K)``, with the control cost ``Σ_t tilt_t · ε_t`` when
+        ``tilt`` ``(B, m, T)`` is given. Channel first, every per-control operation runs over contiguous
+        ``(K, T)`` planes; the rollout and the cost see the controls as a ``(B, K, T, m)`` view of the same memory."""
         B = s.shape[0]
-        controls = torch.maximum(torch.minimum(U[:, None] + noise, self.u_max), self.u_min)
-        noise = controls - U[:, None]                                    # what is actually applied
+        nominal = nominal[:, :, None, :]                                  # (B, m, 1, T)
+        applied = nominal + noise                                         # (B, m, K, T)
+        for j, (lo, hi) in enumerate(self._bounds):                       # scalar bounds: 3x a broadcast clamp
+            applied[:, j].clamp_(lo, hi)
+        noise = applied - nominal                                         # what is actually applied
+        controls = applied.permute(0, 2, 3, 1)                            # (B, K, T, m) view
         states = self.dynamics.rollout(s[:, None, :].expand(B, self.K, -1), controls, self.dt)
         costs = self.cost(states, controls) if context is None else self.cost(states, controls, context)   # (B, K)
+        if tilt is not None:       # one (K, T) plane per control: Inductor vectorises a reduction over m poorly
+            costs = costs + sum((noise[:, j] * tilt[:, j, None, :]).sum(-1) for j in range(noise.shape[1]))
+        return noise, costs
+
+    def _improve(self, s: Tensor, U: Tensor, noise: Tensor, context=None) -> tuple[Tensor, Tensor]:
+        """One MPPI update of ``U`` ``(B, T, m)`` from raw ``noise`` ``(B, m, K, T)``: returns the new ``U`` and
+        the sample costs ``(B, K)``. The weighted mean runs eagerly (one batched matrix-vector product): Inductor
+        turns it into 30 parallel reductions over K, 20× slower on the CPU (measured)."""
+        tilt = None
         if self.control_cost:
-            weighted = (U @ self.noise_precision)[:, None]                # (B, 1, T, m)
-            costs = costs + self.control_cost * (noise * weighted).sum((-2, -1))
+            tilt = (self.control_cost * (U @ self.noise_precision)).transpose(1, 2).contiguous()    # (B, m, T)
+        noise, costs = self._score(s, U.transpose(1, 2).contiguous(), noise, tilt, context)
         big = torch.finfo(costs.dtype).max / 4          # NaN / inf costs lose, without NaN weights
         costs = torch.nan_to_num(costs, nan=big, posinf=big)
         weights = torch.softmax(-(costs - costs.min(-1, keepdim=True).values) / self.lam, -1)
-        U = U + (weights[:, None, :] @ noise.flatten(2)).reshape(U.shape)
+        U = U + (weights[:, None, None, :] @ noise).squeeze(2).transpose(1, 2)           # Σ_k w_k ε_k
         if self.smoothing is not None:
             U = self._smooth(U)
         return torch.maximum(torch.minimum(U, self.u_max), self.u_min), costs
 
     def _sample(self, B: int) -> Tensor:
+        """Noise ``(B, m, K, T)`` with mean ``noise_mu`` and covariance ``LLᵀ``; robot ``b`` from its own generator."""
         while len(self._generators) < B:
             gen = torch.Generator(device=self.device or "cpu")
             gen.manual_seed(self.seed + len(self._generators))
             self._generators.append(gen)
         m = self.u_min.numel()
-        eps = torch.stack([torch.randn(self.K, self.T, m, generator=g, device=self.device, dtype=self.dtype)
-                           for g in self._generators[:B]])
-        return eps @ self.noise_chol.T + self.noise_mu
+        noise = torch.empty(B, m, self.K * self.T, device=self.device, dtype=self.dtype)
+        if self._diagonal:                  # each control's plane drawn with its own mean and deviation
+            for planes, gen in zip(noise, self._generators):
+                for plane, mu, sigma in zip(planes, self._mu, self._sigma):
+                    plane.normal_(mu, sigma, generator=gen)
+        else:
+            for plane, gen in zip(noise, self._generators):
+                plane.normal_(generator=gen)
+            noise = torch.baddbmm(self.noise_mu[None, :, None], self.noise_chol.expand(B, m, m), noise)
+        return noise.reshape(B, m, self.K, self.T)
 
     def _smooth(self, U: Tensor) -> Tensor:
         B, T, m = U.shape

@@ -183,3 +183,64 @@ def test_compiled_mppi_plans_like_eager():
     s = torch.tensor([2.0, 4.0, 0.0])
     for _ in range(3):
         torch.testing.assert_close(compiled.command(s), eager.command(s), atol=1e-5, rtol=1e-4)
+
+
+def reference_bilinear(grid: np.ndarray, origin, res: float, xy: np.ndarray, outside: float) -> np.ndarray:
+    """Float64 bilinear interpolation between cell centres, ``outside`` beyond the map (and for NaN)."""
+    padded = np.pad(grid.astype(np.float64), 1, constant_values=outside)
+    out = np.full(len(xy), outside)
+    for n, (x, y) in enumerate(xy.astype(np.float64)):
+        if not (np.isfinite(x) and np.isfinite(y)):
+            continue
+        fx, fy = (x - origin[0]) / res + 0.5, (y - origin[1]) / res + 0.5    # padded index of the centres
+        if not (0 <= fx < padded.shape[0] - 1 and 0 <= fy < padded.shape[1] - 1):
+            continue
+        i, j = int(fx), int(fy)
+        tx, ty = fx - i, fy - j
+        out[n] = ((1 - tx) * (1 - ty) * padded[i, j] + tx * (1 - ty) * padded[i + 1, j]
+                  + (1 - tx) * ty * padded[i, j + 1] + tx * ty * padded[i + 1, j + 1])
+    return out
+
+
+def test_bilinear_lookup_matches_a_float64_reference_on_and_off_the_map_eager_and_compiled():
+    rng = np.random.default_rng(0)
+    grid = rng.uniform(0.0, 1.0, (7, 5)).astype(np.float32)
+    origin, res = (-0.4, 1.2), 0.3
+    xy = np.concatenate([rng.uniform(-1.5, 3.5, (400, 2)),                     # in, near and beyond every edge
+                         [[np.nan, 1.5], [0.2, np.nan], [np.inf, 1.5], [0.2, -np.inf], [1e30, 1.5], [-1e30, -1e30]]])
+    want = reference_bilinear(grid, origin, res, xy, outside=0.7)
+    t = torch.as_tensor(xy, dtype=torch.float32)
+    got = bilinear_lookup(torch.as_tensor(grid), origin, res, t, outside=0.7)
+    np.testing.assert_allclose(got.numpy(), want, atol=2e-6)
+    compiled = torch.compile(lambda p: bilinear_lookup(torch.as_tensor(grid), origin, res, p, outside=0.7))
+    np.testing.assert_allclose(compiled(t).numpy(), want, atol=2e-6)
+    channel_first = t.T.contiguous().T                                          # the rollout's layout
+    assert torch.equal(bilinear_lookup(torch.as_tensor(grid), origin, res, channel_first, outside=0.7), got)
+
+
+def test_the_closed_form_rollout_is_the_euler_loop_in_channel_first_memory():
+    from solvers.dynamics import ControlAffineDynamics, wrap_angle
+
+    g = torch.Generator().manual_seed(1)
+    s0 = torch.randn(4, 6, 3, generator=g) * 3
+    actions = torch.rand(4, 6, 11, 2, generator=g) * torch.tensor([1.0, 2.0]) - torch.tensor([0.0, 1.0])
+    states = DYN.rollout(s0, actions, 0.1)
+    loop = ControlAffineDynamics.rollout(DYN, s0, actions, 0.1)
+    torch.testing.assert_close(states[..., :2], loop[..., :2], atol=2e-6, rtol=0)
+    torch.testing.assert_close(states[..., 2], wrap_angle(loop[..., 2]), atol=2e-6, rtol=0)
+    assert states.shape == (4, 6, 12, 3) and states[..., 2].abs().max() <= np.pi
+    assert states.stride(-1) == 4 * 6 * 12                                   # component planes are contiguous
+
+
+@pytest.mark.parametrize("sigma", [(0.5, 0.8), [[0.25, 0.12], [0.12, 0.64]]], ids=["diagonal", "correlated"])
+def test_noise_has_the_configured_mean_and_covariance(sigma):
+    planner = MPPI(DYN, GoalDistance((3.0, 0.0)), num_samples=4096, horizon=25, noise_sigma=sigma,
+                   noise_mu=(0.3, -0.1), seed=5)
+    noise = planner._sample(2)                                                 # (B, m, K, T)
+    assert noise.shape == (2, 2, 4096, 25)
+    flat = noise.permute(0, 2, 3, 1).reshape(-1, 2).double()
+    cov = torch.as_tensor(sigma, dtype=torch.float64)
+    cov = torch.diag(cov.square()) if cov.ndim == 1 else cov
+    torch.testing.assert_close(flat.mean(0), torch.tensor([0.3, -0.1], dtype=torch.float64), atol=5e-3, rtol=0)
+    torch.testing.assert_close(torch.cov(flat.T), cov, atol=3e-3, rtol=0.02)           # ≈ 6 standard errors
+    assert not torch.equal(noise[0], noise[1])                                 # each robot its own stream
