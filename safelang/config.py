@@ -124,7 +124,7 @@ SCHEMA: dict[str, Rule] = {
     "planner.num_samples": integer(1), "planner.horizon": integer(1), "planner.temperature": positive(),
     "planner.control_cost": number(0), "planner.noise_sigma": Rule("pair", 0, strict=True),
     "planner.noise_mu": Rule("pair", optional=True), "planner.smoothing": Rule("numbers", optional=True),
-    "planner.cost": Rule("costs"),
+    "planner.cost": Rule("costs"), "planner.avoid_value_unsafe": FLAG,
     "brt.backend": choice(ex.BACKENDS), "brt.theta_cells": integer(1),
     "brt.checkpoint": Rule("text", optional=True, required=False),
     "brt.cache": Rule("text", optional=True, required=False),

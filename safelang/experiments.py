@@ -166,14 +166,27 @@ def make_planner(cfg) -> MPPI:
                 control_cost=pc["control_cost"], smoothing=pc.get("smoothing"), seed=cfg["seed"], device=device(cfg))
 
 
-def plan_context(goal, occupied: np.ndarray, spec: MapSpec, radius: float) -> PlanContext:
-    """What the planner avoids and aims for: the ``occupied`` map ``(W, H)`` inflated by ``radius`` [m], and
-    the path length to the goal through its free cells (``inf`` where none reaches it)."""
+def plan_context(goal, occupied: np.ndarray, spec: MapSpec, radius: float,
+                 blocked: np.ndarray | None = None) -> PlanContext:
+    """What the planner avoids and aims for: the ``occupied`` map ``(W, H)`` inflated by ``radius`` [m]
+    (plus the robot-centre cells ``blocked``, not inflated: :func:`value_blocked`), and the path length to the
+    goal through its free cells (``inf`` where none reaches it)."""
     occupancy = inflated(occupied, spec, radius)
+    if blocked is not None:
+        occupancy = np.maximum(occupancy, np.asarray(blocked, dtype=np.float32))
     goal = tuple(float(g) for g in goal)
     distance = cost_to_go(occupancy > 0, goal, spec.origin, spec.resolution)
     return PlanContext(goal=goal, occupancy=cost_map(occupancy), cost_to_go=torch.from_numpy(distance),
                        origin=spec.origin, resolution=spec.resolution)
+
+
+def value_blocked(values: torch.Tensor, level: float, safe_fraction: float = 0.5) -> np.ndarray:
+    """``(W, H)`` bool: the cells where fewer than ``safe_fraction`` of the headings have a value above
+    ``level`` [m] — the filter lets the robot through them, if at all, only in a narrow cone of headings, so a
+    planner that aims through them loops in front of them. ``values`` is the published ``(W, H, Θ)`` node grid
+    (one node per map cell; NaN counts as unsafe)."""
+    safe = torch.nan_to_num(values, nan=-torch.inf) > level
+    return (safe.float().mean(dim=-1) < safe_fraction).cpu().numpy()
 
 
 def goal_reachable(context: PlanContext, pose, radius: float) -> bool:

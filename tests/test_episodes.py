@@ -64,3 +64,32 @@ def test_commands_typed_on_stdin_are_given_in_realtime(tmp_path):
     results = episode.run()
     assert [c["text"] for c in results["commands"]] == ["Avoid the rug"]
     assert [c["query"] for c in results["constraints"]] == ["rug"]
+
+
+def test_the_planner_plans_around_the_cells_the_published_value_rules_out(tmp_path):
+    """After a value is published the filtered planner's map is F̂ plus the cells the value calls unsafe in
+    most headings; goal_reachable keeps judging F̂ alone; a block that leaves no path falls back to F̂."""
+    import numpy as np
+
+    from safelang import experiments as ex
+
+    episode = Episode(compose("config=sim_hallway", "commands=[]"), tmp_path)
+    try:
+        episode.env.reset(0)
+        episode.initial_value()
+        blocked = ex.value_blocked(episode.backend.values, episode.filter.level)
+        fhat = ex.inflated(episode.failure, episode.spec, episode.radius) > 0
+        assert (blocked & ~fhat).any()                           # the tube adds cells near the walls
+        planned = episode.plan_context.occupancy.numpy() > 0
+        assert (planned == (fhat | blocked)).all()
+        assert (episode.reach_context.occupancy.numpy() > 0).tolist() == fhat.tolist()
+        episode._blocked = np.ones_like(blocked)                 # nothing left: plan in F̂ alone
+        assert episode._plan_context(episode._physical) is episode.reach_context
+        off = Episode(compose("config=sim_hallway", "commands=[]", "planner.avoid_value_unsafe=false"),
+                                 tmp_path / "off")
+        off.env.reset(0)
+        off.initial_value()
+        assert off.plan_context is off.reach_context
+        off.env.close()
+    finally:
+        episode.env.close()

@@ -71,3 +71,42 @@ def test_mppi_with_the_cost_to_go_leaves_a_dead_end_the_euclidean_cost_keeps_it_
     states = torch.rand(4, 31, 3) * 5
     assert torch.allclose(euclidean(states, None, PlanContext(goal=(7.0, 3.0))),
                           GoalDistance(weight=1.0)(states, None, PlanContext(goal=(7.0, 3.0))))
+
+
+def test_value_blocked_cells_are_those_safe_in_fewer_than_half_the_headings():
+    from safelang.experiments import value_blocked
+
+    values = torch.full((3, 2, 8), 1.0)
+    values[0, 0, :6] = 0.05            # 2 of 8 headings above the level: blocked
+    values[1, 0, :4] = 0.05            # exactly half: a corridor one may drive along, kept
+    values[2, 1, :] = float("nan")     # unknown is unsafe
+    values[2, 0, :5] = 0.1             # at the level is not above it: 3 of 8 → blocked
+    blocked = value_blocked(values, level=0.1)
+    assert blocked.tolist() == [[True, False], [False, False], [True, True]]
+
+
+def test_the_planner_routes_around_value_blocked_cells_and_a_full_block_is_no_path():
+    """A gap the published value closes: with its cells blocked the cost-to-go goes the long way round,
+    and blocking every way makes the goal unreachable in that map (the loop then plans in F̂ alone)."""
+    from safelang.experiments import goal_reachable, plan_context
+    from safelang.maps import MapSpec
+
+    occ = np.zeros((60, 40), bool)
+    occ[:, :1] = occ[:, -1:] = occ[:1] = occ[-1:] = True
+    occ[28:32, 8:40] = True                              # a wall with a 0.7 m gap at its south end
+    spec = MapSpec(origin=(0.0, 0.0), resolution=RES, shape=occ.shape)
+    goal, start = (5.0, 2.0), (1.0, 2.0, 0.0)
+    open_ = plan_context(goal, occ, spec, 0.1)
+    gap = np.zeros_like(occ)
+    gap[26:34, :9] = True                                # the value closes the gap
+    closed = plan_context(goal, occ, spec, 0.1, blocked=gap)
+    i, j = 10, 20                                        # (1.05, 2.05) m
+    assert np.isfinite(float(open_.cost_to_go[i, j])) and np.isinf(float(closed.cost_to_go[i, j]))
+    assert goal_reachable(open_, start, 0.1) and not goal_reachable(closed, start, 0.1)
+    side = gap.copy()
+    side[26:34, :3] = False                              # a way through stays open along the south wall
+    detour = plan_context(goal, occ, spec, 0.1, blocked=side)
+    assert goal_reachable(detour, start, 0.1)
+    assert float(detour.cost_to_go[i, j]) > float(open_.cost_to_go[i, j])
+    assert bool((detour.occupancy.numpy() >= side).all())     # blocked cells are in the planner's map, not inflated
+    assert float(detour.occupancy.sum()) == float(open_.occupancy.sum()) + float((side & (open_.occupancy.numpy() == 0)).sum())

@@ -6,6 +6,9 @@ noise_mu: null              # e.g. [0.3, 0.0]: a forward bias explores faster bu
 temperature: 1.0
 control_cost: 0.015         # gamma of the u^T Sigma^-1 eps term (Nav2's default)
 smoothing: null             # odd Savitzky-Golay window, e.g. 5
+avoid_value_unsafe: true    # filtered methods whose planner knows the filter's failure set also plan around the cells
+                            # the published value calls unsafe in every heading (V <= filter.level), rebuilt with
+                            # each value: the filter would never let the robot through a gap the tube closes
 cost:
   cost_to_go: {weight: 1.0}     # path length to the goal around F̂ (goal: the paper's Euclidean distance)
   collision: {weight: 1.0e4}    # high penalty inside mapped obstacles (inflated by the robot radius)

@@ -59,7 +59,13 @@ class Episode:
         # the nominal planner avoids the inferred failure set or the mapped obstacles only (method.planner_map);
         # planner_map=slam gives safe_lang a language-blind planner, so the filter alone adds the constraints
         self.planner = ex.make_planner(cfg)
-        self.plan_context = self._plan_context(self.predictor.physical_source.occupied)
+        # a filtered planner that plans in the filter's own failure set also plans around the cells the
+        # published value calls unsafe in every heading: the filter would never let the robot through them
+        self._value_aware = bool(cfg["planner"].get("avoid_value_unsafe", True)) and self.method.filtered and (
+            self.method.planner_map == "inferred" or not self.method.language)
+        self._blocked: np.ndarray | None = None             # (W, H) cells the published value rules out
+        self._physical = self.predictor.physical_source.occupied
+        self.plan_context = self._plan_context(self._physical)
         self.goal_reachable, self.reachability = True, []     # the latest verdict and its changes
         self.backend = ex.make_backend(cfg, self.spec) if self.method.filtered or cfg["sim"]["disturbance"] == "adversarial" else None
         self.filter = ex.make_filter(cfg, self.backend) if self.method.filtered else None
@@ -102,8 +108,23 @@ class Episode:
             threading.Thread(target=read, daemon=True, name="stdin-commands").start()
 
     def _plan_context(self, physical: np.ndarray):
+        """The planner's context; keeps :attr:`reach_context` (F̂ alone), which ``goal_reachable`` judges.
+        With value-blocked cells the planner gets F̂ ∪ blocked — unless that leaves it no path from the
+        robot's position, where it falls back to F̂ (the filter's escape then leads)."""
+        self._physical = physical
         occupied = self.failure if self.method.planner_map == "inferred" else physical
-        return ex.plan_context(self.env.goal, occupied, self.spec, self.radius)
+        self.reach_context = ex.plan_context(self.env.goal, occupied, self.spec, self.radius)
+        if self._blocked is None or not self._blocked.any():
+            return self.reach_context
+        strict = ex.plan_context(self.env.goal, occupied, self.spec, self.radius, blocked=self._blocked)
+        return strict if ex.goal_reachable(strict, self.env.pose, self.radius) else self.reach_context
+
+    def _value_published(self) -> None:
+        """Re-plan around the cells the new value calls unsafe in every heading (``V ≤ filter.level``)."""
+        if not self._value_aware or self.backend.values is None:
+            return
+        self._blocked = ex.value_blocked(self.backend.values, self.filter.level)
+        self.plan_context = self._plan_context(self._physical)
 
     def _timing_split(self) -> dict[str, float] | None:
         """The loop's wall time by phase [s], ``other`` the remainder (``None`` before the loop ran)."""
@@ -122,7 +143,7 @@ class Episode:
 
     def _check_reachable(self, t: float) -> None:
         """Log (and keep for results.json) when the planner's map stops or starts to hold a path to the goal."""
-        now = ex.goal_reachable(self.plan_context, self.env.pose, self.radius)
+        now = ex.goal_reachable(self.reach_context, self.env.pose, self.radius)
         if now != self.goal_reachable:
             self.reachability.append({"t": t, "goal_reachable": now})
             (log.info if now else log.warning)("t=%.1f s: %s", t, "a path to the goal exists again" if now else
@@ -140,6 +161,7 @@ class Episode:
         if self.backend is not None:
             report = self.backend.update(self._margin(self.failure))
             self.log["brt_update_s"].append(report.seconds)
+            self._value_published()
 
     def _request_brt(self, t: float) -> None:
         """Ask for the value of the latest F̂; meanwhile the queries respect it (``backend.expect``)."""
@@ -195,6 +217,8 @@ class Episode:
                     raise done.error
                 with self._timed("value_updates"):
                     self.backend.publish(done.value)
+                with self._timed("planner"):
+                    self._value_published()
                 self._value_version = self._brt_version
                 record.update(published_t=t, strategy=done.value.strategy)
                 self.log["brt_update_s"].append(done.seconds)
