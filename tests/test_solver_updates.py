@@ -200,3 +200,21 @@ def test_changes_below_change_tol_are_no_change_and_the_warm_start_is_min_of_old
     assert torch.equal(g[2:4, 2:4], cold.margin[2:4, 2:4])
     assert torch.equal(g[20:23, 20:23], solver.prepare_margin(g_new)[20:23, 20:23])
     assert torch.equal(values, torch.minimum(cold.values, g))
+
+
+def test_an_unconverged_solve_returns_the_lower_envelope_of_its_last_seconds(tiny):
+    """Given up at max_tau, each node gets its lowest value over the steps of the last ``envelope`` seconds
+    (the conservative side of a limit cycle); ``envelope=0`` is the last step; a converged solve is untouched."""
+    grid, _, g_old, _, cold, _ = tiny
+    plain = HJISolver(DYN, grid, time_order=1)
+    n = 9
+    steps = [plain.solve(g_old, horizon=k * plain.dt).values for k in range(1, n + 1)]
+    gave_up = HJISolver(DYN, grid, time_order=1, max_tau=n * plain.dt, envelope=3.5 * plain.dt).solve(g_old)
+    assert not gave_up.converged and gave_up.iterations == n
+    torch.testing.assert_close(gave_up.values, torch.stack(steps[-4:]).amin(0), atol=1e-6, rtol=0)   # steps 6..9
+    assert (gave_up.values < steps[-1] - 1e-6).any()                       # not just the last step
+    last = HJISolver(DYN, grid, time_order=1, max_tau=n * plain.dt, envelope=0.0).solve(g_old)
+    torch.testing.assert_close(last.values, steps[-1], atol=1e-6, rtol=0)
+    assert torch.equal(HJISolver(DYN, grid, envelope=0.0).solve(g_old).values, cold.values)   # converged: as before
+    with pytest.raises(ValueError, match="envelope"):
+        HJISolver(DYN, grid, envelope=-1.0)

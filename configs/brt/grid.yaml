@@ -13,7 +13,9 @@ settings:
   convergence: band        # band | global
   band: 0.2
   check_every: 0.5
-  max_tau: 30.0
+  max_tau: 30.0            # the rug's tube still grows until tau ~ 20 s (a snapshot at 15 s is up to 0.12 m optimistic)
+  envelope: 2.0            # unconverged at max_tau: publish each node's lowest value of the last 2 s of tau (the
+                           # scheme limit-cycles by +-5 mm there instead of settling; this is the safe side of it)
   margin_cap: 0.5          # exact for every level below the cap; the filter acts near 0.1
   local: true              # warm starts recompute a growing window around the change
   compile: false           # torch.compile the RK step (faster repeated solves, seconds to compile)

@@ -76,6 +76,7 @@ class SolverSettings:
     band: float = 0.2
     check_every: float = 0.5
     max_tau: float = 30.0
+    envelope: float = 2.0
     margin_cap: float | None = None
     local: bool = True
     local_halo: float = 0.2
@@ -90,6 +91,8 @@ class SolverSettings:
         for name in ("tol", "band", "check_every", "max_tau"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        if not self.envelope >= 0:
+            raise ValueError(f"envelope must be >= 0, got {self.envelope}")
         scheme(self.scheme)                      # raises on an unknown name
         if self.time_order not in (1, 2, 3):
             raise ValueError(f"time_order must be 1, 2 or 3, got {self.time_order}")
@@ -109,6 +112,10 @@ class HJISolver:
             sign change (``'band'``, the default: the far interior may keep eroding under the scheme's
             dissipation for tens of seconds without changing the tube, so a global test mostly measures that).
         max_tau: give up (``converged=False``) after this horizon [s].
+        envelope: an unconverged solve returns, per node, the lowest value of its last ``envelope`` seconds of
+            τ (every step), not the last step's: where the scheme limit-cycles instead of settling (on the
+            hallway with the rug, ±5 mm with a period near 1 s on ~800 band nodes close to the filter's level)
+            the published value is the conservative side of the cycle. 0 returns the last step.
         margin_cap: solve with ``min(g, margin_cap)`` (exact for all levels below the cap; module docstring).
         local: let warm starts after a growing failure set recompute only a window around the change.
         local_halo: initial window margin around the changed cells [m].
@@ -249,6 +256,7 @@ class HJISolver:
         tau, its, converged, grown = 0.0, 0, False, None
         snapshot = work if full else work[integ.inner].clone()
         next_check = s.check_every
+        lowest = None                  # the lower envelope of the last ``envelope`` s before max_tau
         while tau < limit - 1e-9:
             h = min(self.dt, limit - tau)
             new = integ.fused_step(work, g_window, self.dt) if h == self.dt else integ.step(work, g_window, h)
@@ -257,6 +265,8 @@ class HJISolver:
             else:
                 work[integ.inner] = new
             tau, its = tau + h, its + 1
+            if horizon is None and s.envelope and tau > limit - s.envelope - 1e-9:
+                lowest = new.clone() if lowest is None else torch.minimum(lowest, new)
             if tau >= next_check - 1e-9 or tau >= limit - 1e-9:
                 next_check += s.check_every
                 if reference is not None and not full:
@@ -268,6 +278,11 @@ class HJISolver:
                 snapshot = new
                 if converged and horizon is None:
                     break
+        if lowest is not None and not converged and grown is None:      # gave up at max_tau
+            if full:
+                work = lowest
+            else:
+                work[integ.inner] = lowest
         if full:
             return work, its, tau, converged, None
         out = values.clone()
