@@ -13,9 +13,11 @@ settings:
   convergence: band        # band | global
   band: 0.2
   check_every: 0.5
-  max_tau: 30.0            # the rug's tube still grows until tau ~ 20 s (a snapshot at 15 s is up to 0.12 m optimistic)
-  envelope: 2.0            # unconverged at max_tau: publish each node's lowest value of the last 2 s of tau (the
-                           # scheme limit-cycles by +-5 mm there instead of settling; this is the safe side of it)
+  max_tau: 22.0            # the rug's tube still grows until tau ~ 20 s (a snapshot at 15 s is up to 0.12 m optimistic);
+                           # after that the scheme limit-cycles by +-5 mm near the filter level instead of settling
+  envelope: 2.0            # so an unconverged solve publishes each node's lowest value of its last 2 s of tau: the
+                           # envelope over tau 20-22 s is within 4.5 mm of the one over 30-40 s (the last step at
+                           # 30 s, published before, was 1.2 cm above it)
   margin_cap: 0.5          # exact for every level below the cap; the filter acts near 0.1
   local: true              # warm starts recompute a growing window around the change
   compile: false           # torch.compile the RK step (faster repeated solves, seconds to compile)
