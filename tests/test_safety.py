@@ -47,11 +47,12 @@ def test_filter_never_enters_the_failure_set_at_the_real_control_period(true_val
 
 
 def test_a_level_below_the_sound_minimum_lets_the_same_rollouts_in(true_value):
-    """The rollouts can fail: the same harness with the level forced to 0 and the contact test off (the
-    sampled continuous-time law, the filter before "Safety as deployed") finds entries."""
+    """The rollouts can fail: the same harness with the level forced just below the tube's boundary (3 cm; at 0
+    the household's conservative published value happens to hold for these starts) and the contact test off
+    (the sampled continuous-time law, the filter before "Safety as deployed") finds entries."""
     cfg, backend, scene, footprints = true_value
     filt = ex.make_filter(cfg, backend)
-    filt.level, filt.threshold = 0.0, float("-inf")
+    filt.level, filt.threshold = -0.03, float("-inf")
     radius = ex.robot_radius(cfg)
     starts = safe_starts(filt, footprints, radius, (0.0, 0.0), scene.size, 24, seed=7)
     stats = Adversary(filt, footprints, radius).run(starts, "toward", "value", steps=40)

@@ -199,6 +199,8 @@ class Episode:
                     writer.image("camera/detections", detections_image(self._perceived.rgb, update.detections), step)
                 if update.changed is not None:
                     changed = int((update.failure != self.failure).sum())
+                    if (self.failure & ~update.failure).any():      # F̂ shrank: the value's blocked cells are stale
+                        self._blocked = None
                     self.failure = update.failure.copy()
                     self._failure_times.append(t)
                     writer.scalar("update/changed_cells", changed, step)
