@@ -47,7 +47,7 @@ def test_loss_is_zero_for_the_exact_solution_and_positive_when_perturbed(u, d):
     s = s[(s[:, 0].abs() - s[:, 1].abs()).abs() > 0.02]
     tau = torch.rand(len(s), generator=gen)
     residual = hji_residual(exact, dyn, square_margin, tau, s, create_graph=False)
-    assert float(residual.abs().max()) < 1e-6
+    assert float(residual.detach().abs().max()) < 1e-6
     perturbed = lambda tau, s: exact(tau, s) + 0.1 * torch.sin(3 * s[..., 0]) * tau
     assert float(hji_residual(perturbed, dyn, square_margin, tau, s, create_graph=False).abs().mean()) > 1e-2
 
