@@ -2,8 +2,9 @@
 
     python benchmarks/reach.py --json out.json [--seeds 0,1] [--regions mask,box] [override ...]
 
-Each run's results.json says whether the robot reached the goal and whether a safe path existed in the final
-F̂ (``goal_reachable``: the planner's cost-to-go is finite from the robot). The table counts, per scene, the
+Each run's results.json says whether the robot reached the goal and whether a safe path existed at the end
+(``goal_reachable``: a path from the robot to the goal through the cells of the final F̂'s complement, inflated
+by the robot radius, that the published value does not rule out in every heading). The table counts, per scene, the
 runs with a path that reached (the target is all of them), the runs without one (the command walled the goal
 off: nothing to reach), and those that abided. Extra arguments are Hydra overrides for every run.
 """

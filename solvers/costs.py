@@ -25,13 +25,16 @@ class PlanContext:
     """What one planning call knows besides the rollout: the ``goal`` ``(2,)`` or ``(B, 2)`` [m], the cost
     map ``occupancy`` ``(W, H)`` in [0, 1] and the ``cost_to_go`` ``(W, H)`` [m] to the goal through free
     cells (:func:`solvers.geodesic.cost_to_go`, ``inf`` where no path exists) — both in state order, cell ``(0, 0)``'s corner at ``origin`` [m], ``resolution`` [m/cell]; ``None`` leaves a
-    term's own."""
+    term's own. ``value`` is a safety value function ``V(states (..., n)) -> (...)`` [m] (the published BRT
+    value a safety filter holds above ``value_level``), for :class:`SafetyValue`."""
 
     goal: Tensor | Sequence[float] | None = None
     occupancy: Tensor | None = None
     cost_to_go: Tensor | None = None
     origin: tuple[float, float] = (0.0, 0.0)
     resolution: float = 1.0
+    value: Callable[[Tensor], Tensor] | None = None
+    value_level: float = 0.0
 
 
 def _goal(own, context: PlanContext | None):
@@ -101,6 +104,22 @@ class GoalCostToGo:
         d = finite_cost_to_go(context.cost_to_go.to(device=p.device, dtype=p.dtype), context.resolution)
         outside = float(d.max())
         return self.weight * bilinear_lookup(d, context.origin, context.resolution, p, outside=outside).sum(-1)
+
+
+class SafetyValue:
+    """``weight · Σ_{t=1..T} max(0, level − V(s_t))`` [m] with the context's value function ``V`` and level: rollouts
+    that run into states the safety filter would not certify cost in proportion to how far below its level
+    they go, so the planner approaches a gap the filter passes only in a cone of headings already aligned
+    (the map's cost-to-go knows positions, not headings). Zero without a value in the context."""
+
+    def __init__(self, weight: float = 1.0e4) -> None:
+        self.weight = float(weight)
+
+    def __call__(self, states: Tensor, actions: Tensor, context: PlanContext | None = None) -> Tensor:
+        if context is None or context.value is None:
+            return states.new_zeros(states.shape[:-2])
+        v = torch.nan_to_num(context.value(states[..., 1:, :]).to(states), nan=-torch.inf)
+        return self.weight * (context.value_level - v).clamp(min=0.0).sum(-1)
 
 
 class ControlEffort:
@@ -214,7 +233,7 @@ class CostSum:
 
 
 TERMS: dict[str, type] = {"goal": GoalDistance, "cost_to_go": GoalCostToGo, "terminal": TerminalGoal,
-                          "control": ControlEffort, "collision": MapCollision}
+                          "control": ControlEffort, "collision": MapCollision, "value": SafetyValue}
 
 
 def build_cost(spec: Mapping[str, Mapping | None], **shared) -> CostSum:

@@ -67,9 +67,11 @@ def test_commands_typed_on_stdin_are_given_in_realtime(tmp_path):
 
 
 def test_the_planner_plans_around_the_cells_the_published_value_rules_out(tmp_path):
-    """After a value is published the filtered planner's map is F̂ plus the cells the value calls unsafe in
-    most headings; goal_reachable keeps judging F̂ alone; a block that leaves no path falls back to F̂."""
+    """After a value is published the filtered planner's map is F̂ plus the cells the value rules out in most
+    headings and its context carries the value for the ``value`` term; goal_reachable judges F̂ plus the cells
+    ruled out in every heading; a block that leaves no path falls back to that."""
     import numpy as np
+    import torch
 
     from safelang import experiments as ex
 
@@ -82,14 +84,20 @@ def test_the_planner_plans_around_the_cells_the_published_value_rules_out(tmp_pa
         assert (blocked & ~fhat).any()                           # the tube adds cells near the walls
         planned = episode.plan_context.occupancy.numpy() > 0
         assert (planned == (fhat | blocked)).all()
-        assert (episode.reach_context.occupancy.numpy() > 0).tolist() == fhat.tolist()
-        episode._blocked = np.ones_like(blocked)                 # nothing left: plan in F̂ alone
-        assert episode._plan_context(episode._physical) is episode.reach_context
+        closed = ex.value_blocked(episode.backend.values, episode.filter.level, safe_fraction=1e-9)
+        assert (closed <= blocked).all() and (closed & ~fhat).any()
+        assert ((episode.reach_context.occupancy.numpy() > 0) == (fhat | closed)).all()
+        state = torch.tensor([[*episode.env.pose]], dtype=torch.float32)
+        assert episode.plan_context.value is not None and episode.plan_context.value_level == episode.filter.level
+        assert torch.equal(episode.plan_context.value(state), episode.backend.value(state))
+        episode._blocked = np.ones_like(blocked)                 # nothing left: plan in the reach context
+        fallback = episode._plan_context(episode._physical)
+        assert (fallback.occupancy == episode.reach_context.occupancy).all() and fallback.value is not None
         off = Episode(compose("config=sim_hallway", "commands=[]", "planner.avoid_value_unsafe=false"),
                                  tmp_path / "off")
         off.env.reset(0)
         off.initial_value()
-        assert off.plan_context is off.reach_context
+        assert off.plan_context is off.reach_context and off.plan_context.value is None
         off.env.close()
     finally:
         episode.env.close()

@@ -244,3 +244,30 @@ def test_noise_has_the_configured_mean_and_covariance(sigma):
     torch.testing.assert_close(flat.mean(0), torch.tensor([0.3, -0.1], dtype=torch.float64), atol=5e-3, rtol=0)
     torch.testing.assert_close(torch.cov(flat.T), cov, atol=3e-3, rtol=0.02)           # ≈ 6 standard errors
     assert not torch.equal(noise[0], noise[1])                                 # each robot its own stream
+
+
+def test_the_value_term_prices_rollouts_below_the_filter_level_and_steers_headings():
+    """``value``: Σ_t max(0, level − V(s_t)); zero without a value; with a value that is safe only for headings
+    within 0.3 rad of east, MPPI driving north-east keeps its heading in that cone."""
+    from solvers.costs import SafetyValue
+
+    term = SafetyValue(weight=2.0)
+    s = torch.zeros(1, 2, 4, 3)
+    s[0, 1, 1:, 2] = 1.0                                               # the second rollout turns to 1 rad
+    a = torch.zeros(1, 2, 3, 2)
+    cone = lambda states: 0.3 - states[..., 2].abs()                   # V > 0 within ±0.3 rad of east
+    ctx = PlanContext(value=cone, value_level=0.1)
+    torch.testing.assert_close(term(s, a, ctx), torch.tensor([[0.0, 2.0 * 3 * 0.8]]))
+    assert torch.equal(term(s, a, PlanContext()), torch.zeros(1, 2)) and torch.equal(term(s, a), torch.zeros(1, 2))
+    nan = lambda states: torch.full(states.shape[:-1], float("nan"))
+    assert torch.isinf(term(s, a, PlanContext(value=nan, value_level=0.1))).all()      # NaN is unsafe
+    goal = (3.0, 3.0)
+    for weight, within in ((1e4, True), (0.0, False)):
+        planner = MPPI(DYN, CostSum([GoalDistance(goal), SafetyValue(weight)]), num_samples=512, horizon=15,
+                       noise_sigma=(0.5, 1.0), seed=2)
+        state, headings = torch.zeros(3), []
+        for _ in range(30):
+            act = planner.command(state, PlanContext(value=cone, value_level=0.1))
+            state = DYN.rollout(state, act[None], 0.1)[-1]
+            headings.append(float(state[2]))
+        assert (max(abs(h) for h in headings) < 0.3 + 0.05) == within

@@ -7,8 +7,10 @@ temperature: 1.0
 control_cost: 0.015         # gamma of the u^T Sigma^-1 eps term (Nav2's default)
 smoothing: null             # odd Savitzky-Golay window, e.g. 5
 avoid_value_unsafe: true    # filtered methods whose planner knows the filter's failure set also plan around the cells
-                            # the published value calls unsafe in every heading (V <= filter.level), rebuilt with
-                            # each value: the filter would never let the robot through a gap the tube closes
+                            # the published value rules out in most headings (V <= filter.level), rebuilt with each
+                            # value, and their `value` cost term reads it: no aiming for gaps the tube closes
 cost:
   cost_to_go: {weight: 1.0}     # path length to the goal around F̂ (goal: the paper's Euclidean distance)
   collision: {weight: 1.0e4}    # high penalty inside mapped obstacles (inflated by the robot radius)
+  value: {weight: 1.0e4}        # per metre a rollout state's published value is below filter.level (filtered
+                                # methods with avoid_value_unsafe; zero for the others): approach gaps aligned

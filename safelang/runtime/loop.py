@@ -5,6 +5,7 @@ logged, the poses come from the recording)."""
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import logging
 import sys
 import time
@@ -59,16 +60,18 @@ class Episode:
         # the nominal planner avoids the inferred failure set or the mapped obstacles only (method.planner_map);
         # planner_map=slam gives safe_lang a language-blind planner, so the filter alone adds the constraints
         self.planner = ex.make_planner(cfg)
-        # a filtered planner that plans in the filter's own failure set also plans around the cells the
-        # published value calls unsafe in every heading: the filter would never let the robot through them
+        self.backend = ex.make_backend(cfg, self.spec) if self.method.filtered or cfg["sim"]["disturbance"] == "adversarial" else None
+        self.filter = ex.make_filter(cfg, self.backend) if self.method.filtered else None
+        # a filtered planner that plans in the filter's own failure set also knows the published value: it
+        # plans around the cells the value rules out in most headings and prices rollouts that dip below the
+        # filter's level (the ``value`` cost term), so it does not aim for gaps the filter will not let it through
         self._value_aware = bool(cfg["planner"].get("avoid_value_unsafe", True)) and self.method.filtered and (
             self.method.planner_map == "inferred" or not self.method.language)
-        self._blocked: np.ndarray | None = None             # (W, H) cells the published value rules out
+        self._blocked: np.ndarray | None = None             # (W, H) cells the published value rules out (most headings)
+        self._closed: np.ndarray | None = None              # (W, H) ... in every heading
         self._physical = self.predictor.physical_source.occupied
         self.plan_context = self._plan_context(self._physical)
         self.goal_reachable, self.reachability = True, []     # the latest verdict and its changes
-        self.backend = ex.make_backend(cfg, self.spec) if self.method.filtered or cfg["sim"]["disturbance"] == "adversarial" else None
-        self.filter = ex.make_filter(cfg, self.backend) if self.method.filtered else None
         lat = cfg["latency"]
         timeout = lat.get("timeout")
         self.detector_worker = Worker("detector", lat["clock"], lat["detector"], timeout)
@@ -108,22 +111,27 @@ class Episode:
             threading.Thread(target=read, daemon=True, name="stdin-commands").start()
 
     def _plan_context(self, physical: np.ndarray):
-        """The planner's context; keeps :attr:`reach_context` (F̂ alone), which ``goal_reachable`` judges.
-        With value-blocked cells the planner gets F̂ ∪ blocked — unless that leaves it no path from the
-        robot's position, where it falls back to F̂ (the filter's escape then leads)."""
+        """The planner's context; keeps :attr:`reach_context`, which ``goal_reachable`` judges: F̂ and the cells
+        the published value rules out in every heading (no pose there is one the filter certifies, so no safe
+        path runs through them). With value-blocked cells (most headings) the planner gets F̂ ∪ blocked —
+        unless that leaves it no path from the robot's position, where it falls back to the reach context."""
         self._physical = physical
         occupied = self.failure if self.method.planner_map == "inferred" else physical
-        self.reach_context = ex.plan_context(self.env.goal, occupied, self.spec, self.radius)
-        if self._blocked is None or not self._blocked.any():
-            return self.reach_context
-        strict = ex.plan_context(self.env.goal, occupied, self.spec, self.radius, blocked=self._blocked)
-        return strict if ex.goal_reachable(strict, self.env.pose, self.radius) else self.reach_context
+        self.reach_context = ex.plan_context(self.env.goal, occupied, self.spec, self.radius, blocked=self._closed)
+        context = self.reach_context
+        if self._blocked is not None and self._blocked.any():
+            strict = ex.plan_context(self.env.goal, occupied, self.spec, self.radius, blocked=self._blocked)
+            context = strict if ex.goal_reachable(strict, self.env.pose, self.radius) else self.reach_context
+        if self._value_aware:               # the planner's ``value`` term reads the value in force
+            context = dataclasses.replace(context, value=self.backend.value, value_level=self.filter.level)
+        return context
 
     def _value_published(self) -> None:
         """Re-plan around the cells the new value calls unsafe in every heading (``V ≤ filter.level``)."""
         if not self._value_aware or self.backend.values is None:
             return
         self._blocked = ex.value_blocked(self.backend.values, self.filter.level)
+        self._closed = ex.value_blocked(self.backend.values, self.filter.level, safe_fraction=1e-9)   # no heading
         self.plan_context = self._plan_context(self._physical)
 
     def _timing_split(self) -> dict[str, float] | None:
@@ -199,8 +207,8 @@ class Episode:
                     writer.image("camera/detections", detections_image(self._perceived.rgb, update.detections), step)
                 if update.changed is not None:
                     changed = int((update.failure != self.failure).sum())
-                    if (self.failure & ~update.failure).any():      # F̂ shrank: the value's blocked cells are stale
-                        self._blocked = None
+                    if (self.failure & ~update.failure).any():      # F̂ shrank: the value's cells are stale
+                        self._blocked = self._closed = None
                     self.failure = update.failure.copy()
                     self._failure_times.append(t)
                     writer.scalar("update/changed_cells", changed, step)
@@ -221,6 +229,7 @@ class Episode:
                     self.backend.publish(done.value)
                 with self._timed("planner"):
                     self._value_published()
+                self._check_reachable(t)
                 self._value_version = self._brt_version
                 record.update(published_t=t, strategy=done.value.strategy)
                 self.log["brt_update_s"].append(done.seconds)
