@@ -49,7 +49,7 @@ def test_loss_is_zero_for_the_exact_solution_and_positive_when_perturbed(u, d):
     residual = hji_residual(exact, dyn, square_margin, tau, s, create_graph=False)
     assert float(residual.detach().abs().max()) < 1e-6
     perturbed = lambda tau, s: exact(tau, s) + 0.1 * torch.sin(3 * s[..., 0]) * tau
-    assert float(hji_residual(perturbed, dyn, square_margin, tau, s, create_graph=False).abs().mean()) > 1e-2
+    assert float(hji_residual(perturbed, dyn, square_margin, tau, s, create_graph=False).detach().abs().mean()) > 1e-2
 
 
 def test_a_few_hundred_iterations_reduce_the_loss():
