@@ -180,13 +180,22 @@ def plan_context(goal, occupied: np.ndarray, spec: MapSpec, radius: float,
                        origin=spec.origin, resolution=spec.resolution)
 
 
-def value_blocked(values: torch.Tensor, level: float, safe_fraction: float = 0.5) -> np.ndarray:
-    """``(W, H)`` bool: the cells where fewer than ``safe_fraction`` of the headings have a value above
-    ``level`` [m] — the filter lets the robot through them, if at all, only in a narrow cone of headings, so a
-    planner that aims through them loops in front of them. ``values`` is the published ``(W, H, Θ)`` node grid
-    (one node per map cell; NaN counts as unsafe)."""
+BLOCKED_BELOW = 0.5
+"""A cell with fewer than this fraction of safe headings is blocked for the planner (:func:`value_blocked`)."""
+
+
+def safe_headings(values: torch.Tensor, level: float) -> np.ndarray:
+    """``(W, H)`` the fraction of each cell's headings whose value is above ``level`` [m]; ``values`` is the
+    published ``(W, H, Θ)`` node grid (one node per map cell; NaN counts as unsafe)."""
     safe = torch.nan_to_num(values, nan=-torch.inf) > level
-    return (safe.float().mean(dim=-1) < safe_fraction).cpu().numpy()
+    return safe.float().mean(dim=-1).cpu().numpy()
+
+
+def value_blocked(values: torch.Tensor, level: float, safe_fraction: float = BLOCKED_BELOW) -> np.ndarray:
+    """``(W, H)`` bool: the cells where fewer than ``safe_fraction`` of the headings have a value above
+    ``level`` [m] (:func:`safe_headings`) — the filter lets the robot through them, if at all, only in a narrow
+    cone of headings, so a planner that aims through them loops in front of them."""
+    return safe_headings(values, level) < safe_fraction
 
 
 def goal_reachable(context: PlanContext, pose, radius: float) -> bool:

@@ -90,7 +90,7 @@ def test_the_planner_plans_around_the_cells_the_published_value_rules_out(tmp_pa
         state = torch.tensor([[*episode.env.pose]], dtype=torch.float32)
         assert episode.plan_context.value is not None and episode.plan_context.value_level == episode.filter.level
         assert torch.equal(episode.plan_context.value(state), episode.backend.value(state))
-        episode._blocked = np.ones_like(blocked)                 # nothing left: plan in the reach context
+        episode._safe_headings = np.full(blocked.shape, 0.25)   # nothing left: plan in the reach context
         fallback = episode._plan_context(episode._physical)
         assert (fallback.occupancy == episode.reach_context.occupancy).all() and fallback.value is not None
         off = Episode(compose("config=sim_hallway", "commands=[]", "planner.avoid_value_unsafe=false"),

@@ -67,8 +67,7 @@ class Episode:
         # filter's level (the ``value`` cost term), so it does not aim for gaps the filter will not let it through
         self._value_aware = bool(cfg["planner"].get("avoid_value_unsafe", True)) and self.method.filtered and (
             self.method.planner_map == "inferred" or not self.method.language)
-        self._blocked: np.ndarray | None = None             # (W, H) cells the published value rules out (most headings)
-        self._closed: np.ndarray | None = None              # (W, H) ... in every heading
+        self._safe_headings: np.ndarray | None = None       # (W, H) share of certified headings, published value
         self._physical = self.predictor.physical_source.occupied
         self.plan_context = self._plan_context(self._physical)
         self.goal_reachable, self.reachability = True, []     # the latest verdict and its changes
@@ -117,21 +116,22 @@ class Episode:
         unless that leaves it no path from the robot's position, where it falls back to the reach context."""
         self._physical = physical
         occupied = self.failure if self.method.planner_map == "inferred" else physical
-        self.reach_context = ex.plan_context(self.env.goal, occupied, self.spec, self.radius, blocked=self._closed)
+        shares = self._safe_headings
+        closed = None if shares is None else shares == 0
+        self.reach_context = ex.plan_context(self.env.goal, occupied, self.spec, self.radius, blocked=closed)
         context = self.reach_context
-        if self._blocked is not None and self._blocked.any():
-            strict = ex.plan_context(self.env.goal, occupied, self.spec, self.radius, blocked=self._blocked)
+        if shares is not None and (shares < ex.BLOCKED_BELOW).any():
+            strict = ex.plan_context(self.env.goal, occupied, self.spec, self.radius, blocked=shares < ex.BLOCKED_BELOW)
             context = strict if ex.goal_reachable(strict, self.env.pose, self.radius) else self.reach_context
         if self._value_aware:               # the planner's ``value`` term reads the value in force
             context = dataclasses.replace(context, value=self.backend.value, value_level=self.filter.level)
         return context
 
     def _value_published(self) -> None:
-        """Re-plan around the cells the new value calls unsafe in every heading (``V ≤ filter.level``)."""
+        """Re-plan with the share of headings the new value certifies per cell (``V > filter.level``)."""
         if not self._value_aware or self.backend.values is None:
             return
-        self._blocked = ex.value_blocked(self.backend.values, self.filter.level)
-        self._closed = ex.value_blocked(self.backend.values, self.filter.level, safe_fraction=1e-9)   # no heading
+        self._safe_headings = ex.safe_headings(self.backend.values, self.filter.level)
         self.plan_context = self._plan_context(self._physical)
 
     def _timing_split(self) -> dict[str, float] | None:
@@ -208,7 +208,7 @@ class Episode:
                 if update.changed is not None:
                     changed = int((update.failure != self.failure).sum())
                     if (self.failure & ~update.failure).any():      # F̂ shrank: the value's cells are stale
-                        self._blocked = self._closed = None
+                        self._safe_headings = None
                     self.failure = update.failure.copy()
                     self._failure_times.append(t)
                     writer.scalar("update/changed_cells", changed, step)
