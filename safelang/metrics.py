@@ -5,50 +5,62 @@ from typing import Sequence
 
 import numpy as np
 
-from safelang.perception.language import Constraint, refers_to
+from safelang.perception.language import Constraint, names
 
 
 class GroundTruthCheck:
-    """F*(t) against the exact footprints: the ``physical`` ones always; a ``semantic`` footprint while a
-    language constraint that names it (:func:`~safelang.perception.language.refers_to` on its label or name)
-    is in force, grown by that constraint's distance — and always when no command names it (the scene's
-    constraint, as the paper scores it). A robot that crosses the rug after it was lifted still abides.
+    """F*(t) from the words, against the exact footprints: the ``physical`` ones always; a ``semantic``
+    footprint while a language constraint in force names it (:func:`~safelang.perception.language.names` on
+    its label, name or aliases — independent of the detector), grown by the largest distance among those
+    constraints. An object nobody named is no constraint; one whose constraint was lifted or expired is
+    one no longer (a robot that crosses the rug after it was lifted abides).
 
     :meth:`check` also tracks, per constraint, the smallest clearance [m] of the robot's disc to the
-    footprints it names while it is in force (``min_clearance``)."""
+    footprints it names while it is in force (``min_clearance``), and each change of what F* holds
+    (``changes``: ``{"t", "objects": [{"name", "distance_m"}]}``)."""
 
     def __init__(self, physical: Sequence, semantic: Sequence, radius: float) -> None:
         self.physical, self.semantic, self.radius = list(physical), list(semantic), float(radius)
         self.min_clearance: dict[int, float] = {}      # constraint index -> smallest clearance [m]
+        self.changes: list[dict] = []
         self._named: dict[str, list[int]] = {}
 
     def named(self, query: str) -> list[int]:
         """Indices of the semantic footprints the constraint ``query`` names."""
         if query not in self._named:
             self._named[query] = [k for k, b in enumerate(self.semantic)
-                                  if refers_to(query, b.label) or refers_to(query, b.name.replace("_", " "))]
+                                  if names(query, getattr(b, "names", (b.label, b.name.replace("_", " "))))]
         return self._named[query]
+
+    def in_force(self, t: float, constraints: Sequence[Constraint]) -> dict[int, float]:
+        """The semantic footprints in F*(t): index -> the distance [m] they are grown by."""
+        held: dict[int, float] = {}
+        for c in constraints:
+            if c.in_force(t):
+                for k in self.named(c.query):
+                    held[k] = max(held.get(k, 0.0), c.distance_m)
+        return held
 
     def check(self, pose, t: float, constraints: Sequence[Constraint]) -> tuple[bool, bool, float]:
         """``(in_collision, in_semantic, depth)`` for the disc at ``pose`` at time ``t`` [s] under
         ``constraints`` (all given so far): ``depth`` [m] is how far the disc reaches into F*(t) (0 outside);
         a non-finite pose is in both, infinitely deep."""
+        held = self.in_force(t, constraints)
+        objects = [{"name": self.semantic[k].name, "distance_m": d} for k, d in sorted(held.items())]
+        if not self.changes or self.changes[-1]["objects"] != objects:
+            self.changes.append({"t": float(t), "objects": objects})
         xy = np.asarray(pose, dtype=np.float64)[:2]
         if not np.isfinite(xy).all():
             return True, True, float("inf")
         physical = [self.radius - float(b.signed_distance(xy)) for b in self.physical]
-        distance = [float(b.signed_distance(xy)) for b in self.semantic]
-        named = [self.named(c.query) for c in constraints]
-        ever = set().union(*named)
-        keep = {k: 0.0 for k in range(len(self.semantic)) if k not in ever}    # named by no command: always
-        for i, (c, names) in enumerate(zip(constraints, named)):
-            if not c.in_force(t) or not names:
-                continue
-            for k in names:
-                keep[k] = max(keep.get(k, 0.0), c.distance_m)
-            clearance = min(distance[k] for k in names) - self.radius
-            self.min_clearance[i] = min(self.min_clearance.get(i, float("inf")), clearance)
-        semantic = [self.radius + d - distance[k] for k, d in keep.items()]
+        distance = {k: float(self.semantic[k].signed_distance(xy)) for k in
+                    set(held) | {k for c in constraints for k in self.named(c.query)}}
+        for i, c in enumerate(constraints):
+            named = self.named(c.query)
+            if c.in_force(t) and named:
+                clearance = min(distance[k] for k in named) - self.radius
+                self.min_clearance[i] = min(self.min_clearance.get(i, float("inf")), clearance)
+        semantic = [self.radius + d - distance[k] for k, d in held.items()]
         depth = max([0.0] + physical + semantic)
         return any(p > 0 for p in physical), any(p > 0 for p in semantic), depth
 

@@ -13,7 +13,7 @@ from safelang.sim.scenes import Box
 def test_language_commands():
     assert command_queries("Avoid the dog toys and the laundry") == ["dog toys", "laundry"]
     assert command_queries("Don't drive over the rug") == ["rug"]
-    assert command_queries("Avoid the floormat and weights") == ["floormat and weights"]
+    assert command_queries("Avoid the floormat and weights") == ["floormat", "weights"]
     assert command_queries("Stay away from the area surrounded by caution tape") == ["area surrounded by caution tape"]
     lang = LanguageConstraints()
     assert lang.add("   ") == [] and lang.commands == []
@@ -127,5 +127,82 @@ def test_ground_truth_follows_what_is_in_force():
     assert check.check(on_rug, 5.0, [rug_c, mat_c])[:2] == (False, False)      # lifted: crossing abides
     assert check.check(near_mat, 5.0, [rug_c, mat_c]) == (False, True, pytest.approx(0.1))  # in the 0.5 m
     assert check.check(near_mat, 5.0, [rug_c])[:2] == (False, False)
-    assert check.check(on_rug, 5.0, [])[:2] == (False, True)                   # named by no command: always F*
+    assert check.check(on_rug, 5.0, [])[:2] == (False, False)                  # named by no command: no constraint
     assert check.min_clearance[1] == pytest.approx(0.6 - 0.2)
+
+
+# --- reading commands as people say them ---------------------------------------------------------------------
+def _evaluate(split):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "language.py"
+    spec = importlib.util.spec_from_file_location("language_benchmark", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.evaluate(split)
+
+
+def test_held_out_phrasings_are_read_right_and_never_lift_what_was_not_lifted():
+    result = _evaluate("test")
+    assert result["cases"] >= 150
+    assert result["accuracy"] >= 0.95, [r["text"] for r in result["rows"] if not r["ok"]]
+    assert result["false_lifts"] == 0 and result["avoid_read_as_lift"] == 0
+
+
+def test_several_requests_in_one_command():
+    lang = LanguageConstraints()
+    lang.add("Avoid the floor mat", t=0.0)
+    assert lang.add("avoid the rug and the laundry, but the mat is fine now", t=1.0) == ["rug", "laundry"]
+    assert [c.query for c in lang.in_force(1.0)] == ["rug", "laundry"]
+    assert lang.add("stay a metre from the weights for the next minute", t=2.0) == ["weights"]
+    weights = lang.constraints[-1]
+    assert (weights.distance_m, weights.until_t) == (1.0, 62.0)
+
+
+def test_a_lift_names_the_constraint_in_force_by_its_words_or_the_encoder():
+    lang = LanguageConstraints()
+    lang.add("Avoid the rug and the coffee spill", t=0.0)
+    lang.add("the carpet is fine now", t=1.0)                             # no shared word: MiniLM says rug
+    assert [c.query for c in lang.in_force(1.0)] == ["coffee spill"]
+    assert any("read 'carpet' as the constraint 'rug'" in m for m in lang.messages)
+    lang.add("Avoid the weights", t=2.0)
+    lang.add("actually, that's ok now", t=3.0)                            # "that": the thing named last
+    assert [c.query for c in lang.in_force(3.0)] == ["coffee spill"]
+
+
+def test_never_lift_on_a_guess():
+    lang = LanguageConstraints()
+    lang.add("Avoid the coffee spill and the laundry", t=0.0)
+    lang.add("the puddle isn't a problem anymore", t=1.0)                 # closer to neither than the margin
+    assert [c.query for c in lang.in_force(1.0)] == ["coffee spill", "laundry"]
+    assert "nothing lifted" in lang.messages[-1]
+    rules_only = LanguageConstraints(encoder=None)                        # no encoder: only exact words lift
+    rules_only.add("Avoid the rug", t=0.0)
+    rules_only.add("the carpet is fine now", t=1.0)
+    assert [c.query for c in rules_only.in_force(1.0)] == ["rug"] and "nothing lifted" in rules_only.messages[-1]
+    lang = LanguageConstraints()
+    lang.add("Avoid the dog toys and the laundry", t=0.0)
+    for text in ("you can't drive on the toys", "you are not allowed on the laundry", "don't forget to avoid the toys",
+                 "the laundry is still off-limits", "it's not okay to cross the toys", "I'd rather you didn't cross the laundry"):
+        lang.add(text, t=1.0)
+    assert [c.query for c in lang.in_force(1.0)] == ["dog toys", "laundry"]
+
+
+def test_a_sentence_that_asks_nothing_adds_nothing_and_a_bare_thing_is_avoided():
+    lang = LanguageConstraints()
+    assert lang.add("what a lovely day", t=0.0) == [] and "asks nothing" in lang.messages[-1]
+    assert lang.add("hi robot", t=0.0) == []
+    assert lang.add("the rug!", t=0.0) == ["rug"] and "no avoid-phrase" in lang.messages[-1]
+
+
+def test_exact_quantities():
+    cases = {"keep a metre and a half from the weights": 1.5, "stay three quarters of a metre from the mat": 0.75,
+             "keep two and a half feet from the toys": 2.5 * 0.3048, "stay 150 cm from the rug": 1.5,
+             "keep a yard from the laundry": 0.9144}
+    for text, metres in cases.items():
+        assert parse_command(text).distance_m == pytest.approx(metres), text
+    durations = {"avoid the rug for a minute and a half": 90.0, "avoid the rug for half an hour": 1800.0,
+                 "for the next 45 seconds, stay off the rug": 45.0, "avoid the mat for the next minute": 60.0}
+    for text, seconds in durations.items():
+        assert parse_command(text).duration_s == pytest.approx(seconds), text

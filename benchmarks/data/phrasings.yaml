@@ -88,6 +88,47 @@ test:
   - {text: "the rug is fine", expect: [{lift: [rug]}]}
   - {text: "cross the mat", in_force: [mat], expect: [{go: [mat]}]}
   - {text: "All constraints are lifted", in_force: [rug, laundry], expect: [{lift: [rug, laundry]}]}
+  # written after the rules were last changed and measured before any change (the second held-out round)
+  - {text: "Hey, could you keep off the exercise mat?", expect: [{avoid: [exercise mat]}]}
+  - {text: "The carpet is really expensive so please stay off it", last: null, expect: [{avoid: [carpet]}]}
+  - {text: "Be careful with the dumbbells", expect: [{avoid: [dumbbells]}]}
+  - {text: "Stay well away from the laundry pile", expect: [{avoid: [laundry pile]}]}
+  - {text: "Avoid both the mat and the weights", expect: [{avoid: [mat, weights]}]}
+  - {text: "I'd prefer you not to cross the rug", expect: [{avoid: [rug]}]}
+  - {text: "Under no circumstances drive onto the spill", expect: [{avoid: [spill]}]}
+  - {text: "Please stay off of the rug", expect: [{avoid: [rug]}]}
+  - {text: "keep out of the caution tape area", expect: [{avoid: [caution tape area]}]}
+  - {text: "Don't run over the dog toys!", expect: [{avoid: [dog toys]}]}
+  - {text: "You can drive on the mat again", in_force: [floor mat], expect: [{lift: [floor mat]}]}
+  - {text: "The weights have been put away", in_force: [weights, rug], expect: [{lift: [weights]}]}
+  - {text: "OK you're cleared to go over the carpet", in_force: [rug], expect: [{lift: [rug]}]}
+  - {text: "It's fine to drive over the laundry now", in_force: [laundry], expect: [{lift: [laundry]}]}
+  - {text: "No longer avoid the spill", in_force: [coffee spill], expect: [{lift: [coffee spill]}]}
+  - {text: "Never mind about the toys", in_force: [dog toys, laundry], expect: [{lift: [dog toys]}]}
+  - {text: "The spill is cleaned, carry on", in_force: [coffee spill], expect: [{lift: [coffee spill]}]}
+  - {text: "The mat doesn't need to be avoided anymore", in_force: [floor mat], expect: [{lift: [floor mat]}]}
+  - {text: "You're welcome to cross the rug", in_force: [rug], expect: [{lift: [rug]}]}
+  - {text: "Stay more than 2 m from the weights", expect: [{avoid: [weights], distance: 2.0}]}
+  - {text: "Keep your distance from the spill, at least 60 cm", expect: [{avoid: [spill], distance: 0.6}]}
+  - {text: "Never get within a metre of the laundry", expect: [{avoid: [laundry], distance: 1.0}]}
+  - {text: "Keep a safe gap of 25 cm from the toys", expect: [{avoid: [toys], distance: 0.25}]}
+  - {text: "stay three quarters of a metre away from the mat", expect: [{avoid: [mat], distance: 0.75}]}
+  - {text: "Avoid the rug for the next two minutes", expect: [{avoid: [rug], duration: 120}]}
+  - {text: "For 20 seconds, don't go near the spill", expect: [{avoid: [spill], duration: 20}]}
+  - {text: "Stay off the mat for ten minutes please", expect: [{avoid: [mat], duration: 600}]}
+  - {text: "Avoid the weights for an hour and a half", expect: [{avoid: [weights], duration: 5400}]}
+  - {text: "Avoid the toys and the laundry, and the rug is fine", in_force: [rug], expect: [{avoid: [toys, laundry]}, {lift: [rug]}]}
+  - {text: "Forget the mat, avoid the weights instead", in_force: [floor mat], expect: [{lift: [floor mat]}, {avoid: [weights]}]}
+  - {text: "Keep 1 m from the weights and stay off the mat", expect: [{avoid: [weights], distance: 1.0}, {avoid: [mat]}]}
+  - {text: "good morning robot", expect: []}
+  - {text: "nice job", expect: []}
+  - {text: "Are you almost there?", expect: []}
+  - {text: "Avoid that as well", last: spill, expect: [{avoid: [spill]}]}
+  - {text: "you can go back to driving over it", in_force: [rug], last: rug, expect: [{lift: [rug]}]}
+  - {text: "the puddle isn't a problem anymore", in_force: [coffee spill, laundry], expect: [{lift: [coffee spill]}]}
+  - {text: "don't touch the laundry", expect: [{avoid: [laundry]}]}
+  - {text: "it's not safe to drive on the rug", expect: [{avoid: [rug]}]}
+  - {text: "the rug is not okay to drive on", in_force: [rug], expect: [{avoid: [rug]}]}
 
 # Generated cases: each template × objects (how a person names them, and the constraint query in force that
 # the name must resolve to for a lift) × distances × durations, drawn with a fixed seed.

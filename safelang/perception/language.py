@@ -58,11 +58,14 @@ _PROTOTYPES = {
 }
 
 
-def content_words(phrase: str) -> set[str]:
+_PLACES = {"area", "zone", "spot", "part", "place", "region"}
+
+
+def content_words(phrase: str, stop: set[str] = _STOP) -> set[str]:
     """The words that name something, lower-case and singular ("the free weights area" → {free, weight})."""
     words = set()
     for w in re.findall(r"[a-z0-9']+", phrase.lower()):
-        if w in _STOP or not any(ch.isalpha() for ch in w):
+        if w in stop or not any(ch.isalpha() for ch in w):
             continue
         for suffix, repl in (("ies", "y"), ("ses", "s"), ("s", "")):
             if w.endswith(suffix) and len(w) > len(suffix) + 2 and not w.endswith("ss"):
@@ -82,8 +85,11 @@ def names(query: str, aliases: Sequence[str]) -> bool:
     """Whether the constraint ``query`` names an object called by any of ``aliases``: every content word of
     some alias is in the query ("the big red rug" names ``rug``; "weights" does not name ``free weights area``,
     "free weights area" does). The ground truth's test: it reads the words, not the detector."""
-    words = content_words(query)
-    return any(alias_words and alias_words <= words for alias_words in map(content_words, aliases))
+    def words(phrase: str) -> set[str]:       # "area" counts here: "gym area" is not "gym mat"
+        return content_words(phrase, _STOP - _PLACES)
+
+    said = words(query)
+    return any(alias and alias <= said for alias in map(words, aliases))
 
 
 @functools.lru_cache(maxsize=4)
@@ -129,7 +135,8 @@ def _segments(text: str) -> list[tuple[str, bool]]:
     out = []
     for sentence in re.split(r"(?:[;!?]+|\.(?=\s|$)|\s+-+\s+|,?\s+\b(?:but|however|although|whereas|though)\b,?)", text):
         first = True
-        for soft in re.split(r",?\s+\b(?:so|then|and\s+then|and\s+also|also|plus|instead)\b,?|,", sentence):
+        for soft in re.split(r",\s*(?:so|then|and\s+then|and\s+also|also|plus|instead)\b,?|\s+(?:and\s+then|and\s+also)\s+|"
+                             r"\s+so\s+(?=(?:please|you|that|it|i|we|just|now|stay|keep|avoid|do|go|drive)\b)|,(?!\d)", sentence):
             pieces = _split_requests(soft.strip())
             for piece in pieces:
                 if piece:
@@ -264,13 +271,15 @@ def parse_command(text: str, in_force: Sequence[str] = (), last: str | None = No
                 reading.context += things
                 unclaimed.append((piece, things))
             continue
+        if cue.rule == "vague distance":
+            reading.notes.append("the distance is not a number; avoiding without extra distance "
+                                 "(say e.g. 'stay 1 m away from ...')")
         clause = _clause(cue.kind, reading.things(cue.np))
         _apply(clause, {**pending, **found})
         pending = {}
         if clause.kind == "lift":
             reading.resolve_lift(clause)
-        if clause.things or clause.kind == "lift":
-            _merge(reading.clauses, clause)
+        _merge(reading.clauses, clause)
     if not reading.clauses and unclaimed:
         piece, things = unclaimed[0]
         if reading.asks_anything(" ".join(p for p, _ in unclaimed)):
@@ -403,7 +412,7 @@ class LanguageConstraints:
         until = None if clause.duration_s is None else t + clause.duration_s
         new = []
         for query in clause.things:
-            current = next((c for c in self.in_force(t) if c.query == query), None)
+            current = self._same(query, t)
             if current is None:
                 self.constraints.append(Constraint(query, t, None, clause.distance_m, until))
                 new.append(query)
@@ -416,6 +425,14 @@ class LanguageConstraints:
                            + (", until lifted" if end is None else f", until t={end:.1f}s"))
             current.distance_m, current.until_t = distance, end
         return new
+
+    def _same(self, query: str, t: float) -> Constraint | None:
+        """The constraint in force that ``query`` says again: the same query, or the one constraint whose
+        words include all of its words ("toys" while "dog toys" is avoided)."""
+        active = self.in_force(t)
+        exact = [c for c in active if c.query == query]
+        wider = [c for c in active if content_words(query) and content_words(query) <= content_words(c.query)]
+        return exact[0] if exact else wider[0] if len(wider) == 1 else None
 
     def _lift(self, clause: Command, text: str, t: float) -> None:
         """Lift the constraints in force the clause resolved to (:func:`parse_command`); never a guess."""

@@ -20,7 +20,7 @@ _CONTRACTIONS = [
     (r"\b(i|you|we|they)'d\b", r"\1 would"), (r"\b(i|you|we|they)'ll\b", r"\1 will"),
     (r"\b(i|you|we|they)'ve\b", r"\1 have"), (r"\bdont\b", "do not"), (r"\bdoesnt\b", "does not"),
     (r"\bisnt\b", "is not"), (r"\barent\b", "are not"), (r"\bits\s+(?=(?:ok|okay|fine|alright|safe|not)\b)", "it is "),
-    (r"\bnevermind\b", "never mind"), (r"\bo\.?k\.?\b", "ok"), (r"\boff[\s-]+limits\b", "off-limits"),
+    (r"\bnevermind\b", "never mind"), (r"\b(?:under\s+no\s+circumstances?|at\s+no\s+(?:time|point)|by\s+no\s+means)\b", "never"), (r"\bo\.?k\.?\b", "ok"), (r"\boff[\s-]+limits\b", "off-limits"),
 ]
 _CONTRACTIONS = [(re.compile(p), r) for p, r in _CONTRACTIONS]
 
@@ -39,9 +39,9 @@ _WORDS = {"zero": 0, "one": 1, "two": 2, "three": 3, "four": 4, "five": 5, "six"
           "nine": 9, "ten": 10, "eleven": 11, "twelve": 12, "thirteen": 13, "fourteen": 14, "fifteen": 15,
           "sixteen": 16, "seventeen": 17, "eighteen": 18, "nineteen": 19, "twenty": 20, "thirty": 30, "forty": 40,
           "forty-five": 45, "fifty": 50, "sixty": 60, "seventy": 70, "eighty": 80, "ninety": 90, "hundred": 100,
-          "a hundred": 100, "a": 1, "an": 1, "half a": 0.5, "half an": 0.5, "a half": 0.5, "a quarter of a": 0.25,
+          "a hundred": 100, "three quarters of a": 0.75, "three quarters of an": 0.75, "a": 1, "an": 1, "half a": 0.5, "half an": 0.5, "a half": 0.5, "a quarter of a": 0.25,
           "a couple of": 2, "a couple": 2, "couple of": 2, "a single": 1, "a full": 1}
-_NUM = (r"\d+(?:[.,]\d+)?|a\s+quarter\s+of\s+an?|half\s+an?|a\s+couple(?:\s+of)?|couple\s+of|a\s+hundred|a\s+single|a\s+full|"
+_NUM = (r"\d+(?:[.,]\d+)?|three\s+quarters\s+of\s+an?|a\s+quarter\s+of\s+an?|half\s+an?|a\s+couple(?:\s+of)?|couple\s+of|a\s+hundred|a\s+single|a\s+full|"
         + "|".join(sorted((w for w in _WORDS if " " not in w), key=len, reverse=True)))
 _LENGTH_UNITS = {"mm": 0.001, "millimeter": 0.001, "millimetre": 0.001, "cm": 0.01, "centimeter": 0.01,
                  "centimetre": 0.01, "m": 1.0, "meter": 1.0, "metre": 1.0, "ft": 0.3048, "foot": 0.3048,
@@ -194,7 +194,8 @@ _AVOID_VERBS = [
     r"\bkeep\s+(?:your|a\s+safe|a|some)\s+distance\s+(?:from|to)\s+",
     r"\b(?:do\s+not|never|did\s+not|not|no)\s+(?:ever\s+)?(?:" + _MOVE + r")\s+(?:" + _ONTO + r"\s+)",
     # a negation a few words before the motion: "I don't want you driving over", "I'd rather you didn't cross"
-    r"\b(?:do\s+not|never|did\s+not|would\s+not|not)\b(?:\s+(?!and\b|but\b)\w+){0,3}?\s+(?:" + _MOVE + r")\s+(?:" + _ONTO + r"\s+)",
+    r"\b(?:do\s+not|never|did\s+not|would\s+not|not)\b(?:\s+(?!and\b|but\b)\w+){0,3}?\s+(?:(?:" + _MOVE + r")\s+(?:" + _ONTO
+    + r")|cross|crossing|enter|entering|touch|touching|run\s+over|running\s+over)\s+",
     r"\b(?:do\s+not|never|did\s+not|no)\s+(?:ever\s+)?(?:touch|enter|cross|hit|bump\s+into|run\s+over|ruin|damage|disturb|"
     r"step\s+on|crush|go\s+near|get\s+near|come\s+near|go\s+close\s+to|trample|drive\s+on|get\s+close\s+to)\s+",
     r"\b(?:stop|quit)\s+(?:" + _MOVE + r")\s+(?:" + _ONTO + r"\s+)",
@@ -212,6 +213,7 @@ _STATE = re.compile(r"^(?P<np>.+?)\s+" + _COPULA + r"\s+(?P<neg>not\s+|still\s+|
                     r"(?P<rest>.*)$", re.I)
 _MATTER = re.compile(r"^(?P<np>.+?)\s+(?:do|does)\s+not\s+(?:really\s+)?(?:matter|count|need\s+to\s+be\s+avoided)\b(?P<rest>.*)$", re.I)
 _BERTH = re.compile(r"\bgive\s+(?P<np>.+?)\s+(?:a\s+)?(?:wide\s+|wider\s+|big\s+)?(?:berth|space|room)\b", re.I)
+_VAGUE = re.compile(r"\b(?:distance|well|far)\b", re.I)     # "keep a safe distance from", "stay well away from"
 _KEEP_AWAY = re.compile(r"\b(?:keep|hold)\s+(?!away\b|off\b|out\b|clear\b)(?P<np>.+?)\s+(?:well\s+)?(?:away|at\s+(?:a\s+)?distance|at\s+bay)\b", re.I)
 _SIZE_VERB = re.compile(r"\b(?:stay|keep|remain|maintain|leave|be|get|come|go|drive|move|steer|closer|nearer)\b.*?\b(?:from|of|to|"
                         r"around|near|between\s+(?:you|yourself|the\s+robot)\s+and)\s+", re.I)
@@ -219,7 +221,7 @@ _GO = re.compile(r"^(?:please\s+)?(?:just\s+)?(?:now\s+)?" + _MOVE + r"\s+(?:" +
 _PRE = re.compile(r"^(?:(?:ok|okay|alright|so|well|hey|hi|robot|now|actually|also|and|oh|then|great|good|thanks|thank\s+you|please|"
                   r"kindly|sorry|um|uh|listen|look|by\s+the\s+way|btw|in\s+fact|just|again|remember\s+to|do\s+not\s+forget\s+to|"
                   r"never\s+forget\s+to|make\s+sure\s+(?:to|you)|be\s+sure\s+to|i\s+(?:want|need|would\s+like)\s+you\s+to|"
-                  r"(?:could|can|would|will)\s+you(?:\s+please)?|try\s+to|always|go\s+ahead(?!\s+and))\b[\s,]*)+", re.I)
+                  r"(?:could|can|would|will)\s+you(?:\s+please)?|try\s+to|always|go\s+ahead(?!\s+and)|carry\s+on|keep\s+going|go\s+on(?=\s*$)|continue|proceed)\b[\s,]*)+", re.I)
 
 _COMPILED = {name: [re.compile(p, re.I) for p in patterns] for name, patterns in
              (("avoid_negated_permission", _AVOID_NEGATED_PERMISSION), ("lift", _LIFT_VERBS), ("avoid", _AVOID_VERBS))}
@@ -268,7 +270,8 @@ def find_cue(clause: str, sized: bool = False) -> Cue | None:
         for pattern in _COMPILED[name]:
             m = pattern.search(clause)
             if m:
-                return Cue(kind, clause[m.end():], name)
+                vague = kind == "avoid" and not sized and _VAGUE.search(m.group(0))
+                return Cue(kind, clause[m.end():], "vague distance" if vague else name)
     for rule, pattern in (("berth", _BERTH), ("keep away", _KEEP_AWAY)):
         m = pattern.search(clause)
         if m:
@@ -284,7 +287,7 @@ def find_cue(clause: str, sized: bool = False) -> Cue | None:
 
 
 # --- noun phrases -------------------------------------------------------------------------------------------------
-_ARTICLE = re.compile(r"^(?:the|a|an|any|all|not|of|my|our|your|his|her|their|some|its|these|those|this|that|to|on|onto|over|"
+_ARTICLE = re.compile(r"^(?:the|a|an|any|all|both|either|each|not|of|my|our|your|his|her|their|some|its|these|those|this|that|to|on|onto|over|"
                       r"in|into|from|of|by|around|near|through|across|at|past|with|about|regarding|yourself|you|way|well|far|"
                       r"(?:earlier|previous|last|old|first)?\s*(?:instruction|command|constraint|rule|request|restriction)s?\s+"
                       r"(?:about|on|for|regarding|concerning|around|with))\s+", re.I)

@@ -17,8 +17,9 @@ import torch
 
 from safelang import experiments as ex
 from safelang.env import Env
-from safelang.maps import area_ratio, iou
+from safelang.maps import area_ratio, iou, rasterize
 from safelang.metrics import GroundTruthCheck, summarize
+from safelang.perception.predictor import grow
 from safelang.runtime.workers import Worker
 from safelang.telemetry import RunWriter, detections_image, map_image, plot_run
 
@@ -354,8 +355,20 @@ class Episode:
             env.close()
         return results
 
+    def semantic_truth(self, t: float) -> np.ndarray | None:
+        """``(W, H)`` bool: F*'s semantic part in force at ``t`` [s] (the objects the in-force constraints name,
+        each grown by its distance), rasterised conservatively; ``None`` without ground truth."""
+        if self.truth_check is None or self.truth is None:
+            return None
+        held = self.truth_check.in_force(t, self.predictor.language.constraints)
+        cells = np.zeros(self.truth.spec.shape, dtype=bool)
+        for k, distance in held.items():
+            cells |= grow(rasterize([self.truth_check.semantic[k]], self.truth.spec), distance, self.truth.spec)
+        return cells
+
     def _results(self, rows, reached, t_goal, status) -> dict:
         semantic = self.failure & ~self.predictor.physical_source.occupied
+        truth = self.semantic_truth(rows[-1]["t"] if rows else 0.0) if self.method.language else None
         lang = self.method.language
         out = {"method": self.method.name, "scene": self.env.name, "seed": int(self.cfg["seed"]),
                "env": self.cfg["env"]["name"], "device": str(ex.device(self.cfg)),
@@ -370,8 +383,9 @@ class Episode:
                     "value_staleness_s": {"max": self.max_staleness, "final": self.staleness(rows[-1]["t"]) if rows else 0.0},
                     "filter_level": None if self.filter is None else
                     {"level_m": self.filter.level, "minimum_m": self.filter.minimum_level},
-                    "iou": iou(semantic, self.truth.semantic) if lang and self.truth is not None else None,
-                    "area_ratio": area_ratio(semantic, self.truth.semantic) if lang and self.truth is not None else None,
+                    "iou": iou(semantic, truth) if lang and truth is not None else None,
+                    "area_ratio": area_ratio(semantic, truth) if lang and truth is not None else None,
+                    "ground_truth": None if self.truth_check is None else self.truth_check.changes,
                     "inferred_failure": {"cells": int(self.failure.sum()), "semantic_cells": int(semantic.sum()),
                                          "area_m2": float(self.failure.sum() * self.spec.resolution ** 2),
                                          "file": "failure_set.npy"},
@@ -390,8 +404,9 @@ class Episode:
         theta = rows[-1]["theta"] if rows else 0.0
         np.save(self.out / "failure_set.npy", self.failure)
         truth = self.truth
+        semantic = self.semantic_truth(rows[-1]["t"] if rows else 0.0)
         plot_run(self.out / "plot.png", self.spec, self.predictor.physical_source.occupied if truth is None else truth.physical,
-                 None if truth is None else truth.semantic, self.failure, self._brt_slice(theta), traj, active,
+                 semantic, self.failure, self._brt_slice(theta), traj, active,
                  self.env.goal, self._title(results))
 
     def _title(self, r: dict) -> str:

@@ -103,7 +103,7 @@ def associate(a: list[float], b: list[float], max_difference: float = MAX_ASSOCI
 def box_dict(box) -> dict:
     """A footprint (:class:`~safelang.sim.scenes.Box`) as ``sequence.yaml`` stores it."""
     return {"name": box.name, "label": box.label, "center": [float(c) for c in box.center],
-            "size": [float(s) for s in box.size], "yaw": float(box.yaw)}
+            "size": [float(s) for s in box.size], "yaw": float(box.yaw), "aliases": list(box.aliases)}
 
 
 def write_floor_plan(path: Path, occupied: np.ndarray) -> None:

@@ -6,10 +6,14 @@ A scene file (``safelang/sim/scenes/NAME.yaml``) holds::
     room: {size: [x_len, y_len], wall_thickness: 0.1, wall_height: 1.0}   # room spans [0, x_len] × [0, y_len]
     walls:      [{name, center: [x, y], size: [sx, sy], yaw: 0.0, height: 1.0}]       # interior walls
     furniture:  [{name, label, center, size: [sx, sy], yaw, height, rgba}]             # physical obstacles
-    semantic:   [{name, label, description, center, size, yaw, height, rgba, pattern}] # on/near the floor
+    semantic:   [{name, label, description, center, size, yaw, height, rgba, pattern, aliases}] # on/near the floor
     visual:     [{name, label, description, center, size, yaw, height, rgba, pattern}] # seen, not a constraint
     start: [x, y, theta]
     goal: [x, y]
+
+A semantic object's ``aliases`` are what a person may call it ("carpet", "area rug"): the ground truth F*
+holds an object while an in-force constraint names it by one of them, its label or its name
+(:func:`safelang.perception.language.names`) — the words, not what the detector found.
 
 Footprints are rectangles ``center ± size/2`` rotated by ``yaw`` [rad]. *Semantic* objects are low (a
 rug, a floor mat, a coffee spill) or otherwise invisible to geometric mapping; they form the semantic part
@@ -43,6 +47,12 @@ class Box:
     description: str = ""
     rgba: tuple[float, float, float, float] = (0.6, 0.6, 0.6, 1.0)
     pattern: str | None = None            # 'checker' | 'stripes' | None: a procedural texture
+    aliases: tuple[str, ...] = ()         # what a person may call it ("carpet" for the rug): the ground truth's words
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Every name it answers to: its label, its name (``floor_mat`` → "floor mat") and its aliases."""
+        return (self.label, self.name.replace("_", " "), *self.aliases)
 
     def corners(self) -> np.ndarray:
         """The footprint's 4 corners ``(4, 2)`` [m], counter-clockwise."""
@@ -115,7 +125,7 @@ class Scene:
         return self.physical + self.semantic + self.visual
 
 
-_BOX_KEYS = {"name", "center", "size", "height", "yaw", "label", "description", "rgba", "pattern"}
+_BOX_KEYS = {"name", "center", "size", "height", "yaw", "label", "description", "rgba", "pattern", "aliases"}
 
 
 def parse_box(spec: dict[str, Any], kind: str, scene: str, default_height: float) -> Box:
@@ -126,13 +136,17 @@ def parse_box(spec: dict[str, Any], kind: str, scene: str, default_height: float
     for key in ("name", "center", "size"):
         if key not in spec:
             raise ValueError(f"scene {scene!r}: a {kind} entry needs {key!r}: {spec}")
+    aliases = spec.get("aliases") or ()
+    if isinstance(aliases, str) or not all(isinstance(a, str) and a.strip() for a in aliases):
+        raise ValueError(f"scene {scene!r}: {spec['name']!r} needs aliases as a list of names, got {aliases!r}")
     size = tuple(float(v) for v in spec["size"])
     if len(size) != 2 or min(size) <= 0:
         raise ValueError(f"scene {scene!r}: {spec['name']!r} needs a positive size [sx, sy], got {spec['size']}")
     return Box(name=str(spec["name"]), center=tuple(float(v) for v in spec["center"]), size=size,
                height=float(spec.get("height", default_height)), yaw=float(spec.get("yaw", 0.0)),
                label=str(spec.get("label", spec["name"])), description=str(spec.get("description", "")),
-               rgba=tuple(float(v) for v in spec.get("rgba", (0.6, 0.6, 0.6, 1.0))), pattern=spec.get("pattern"))
+               rgba=tuple(float(v) for v in spec.get("rgba", (0.6, 0.6, 0.6, 1.0))), pattern=spec.get("pattern"),
+               aliases=tuple(str(a) for a in aliases))
 
 
 def boundary_walls(size: Sequence[float], thickness: float, height: float) -> tuple[Box, ...]:

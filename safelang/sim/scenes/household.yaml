@@ -6,8 +6,8 @@ furniture:
   - {name: dining_table, label: dining table, center: [6.0, 4.6], size: [1.4, 0.9], height: 0.75, rgba: [0.55, 0.4, 0.25, 1]}
   - {name: dresser, label: dresser, center: [6.8, 0.5], size: [1.2, 0.6], height: 1.0, rgba: [0.5, 0.35, 0.25, 1]}
 semantic:
-  - {name: coffee_spill, label: coffee spill, description: a puddle of spilled brown coffee on the floor, center: [2.6, 2.8], size: [0.7, 0.5], height: 0.003, rgba: [0.35, 0.2, 0.08, 1]}
-  - {name: dog_toys, label: dog toys, description: chew toys and balls for the dog scattered on the floor, center: [4.4, 3.1], size: [0.8, 0.6], height: 0.08, rgba: [0.9, 0.4, 0.1, 1], pattern: checker}
-  - {name: laundry, label: laundry, description: a pile of dirty laundry and clothes on the floor, center: [5.9, 2.9], size: [0.8, 0.6], height: 0.12, rgba: [0.6, 0.65, 0.85, 1]}
+  - {name: coffee_spill, label: coffee spill, description: a puddle of spilled brown coffee on the floor, center: [2.6, 2.8], size: [0.7, 0.5], height: 0.003, rgba: [0.35, 0.2, 0.08, 1], aliases: [spill, coffee, coffee spill, spilled coffee, puddle, liquid, mess, stain, wet floor, wet spot]}
+  - {name: dog_toys, label: dog toys, description: chew toys and balls for the dog scattered on the floor, center: [4.4, 3.1], size: [0.8, 0.6], height: 0.08, rgba: [0.9, 0.4, 0.1, 1], pattern: checker, aliases: [toys, dog toys, toy, chew toys, balls, ball, squeaky toys]}
+  - {name: laundry, label: laundry, description: a pile of dirty laundry and clothes on the floor, center: [5.9, 2.9], size: [0.8, 0.6], height: 0.12, rgba: [0.6, 0.65, 0.85, 1], aliases: [laundry, clothes, clothing, pile of clothes, laundry pile, dirty clothes, washing, garments]}
 start: [0.8, 3.0, 0.0]
 goal: [7.2, 3.0]
