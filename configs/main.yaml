@@ -5,7 +5,7 @@ defaults:
   - method: safe_lang        # plan_slam | plan_lang | safe_slam | safe_lang
   - brt: grid                # the value-function backend
   - detector: semantic       # semantic (simulation) | owlv2
-  - planner: mppi
+  - planner: mppi           # mppi (ours: cost-to-go, tube-aware) | paper (the paper's Euclidean-goal MPPI)
   - _self_
 
 seed: 0

@@ -117,11 +117,14 @@ SCHEMA: dict[str, Rule] = {
     "perception.tau_dist": positive(),
     "detector.name": choice(ex.DETECTORS), "detector.score_threshold": number(0, 1),
     "detector.model": Rule("text", required=False), "detector.text_model": Rule("text", required=False),
+    "language.reader": choice(("rules", "llm"), required=False),
+    "language.model": Rule("text", optional=True, required=False),
+    "language.encoder": Rule("text", optional=True, required=False),
     "latency.clock": choice(CLOCKS), "latency.detector": number(0), "latency.brt": number(0),
     "latency.timeout": positive(optional=True),
     "filter.mode": choice(MODES), "filter.level": positive(), "filter.reserve": number(0, required=False),
     "filter.substeps": integer(2, required=False), "filter.candidates": integer(2, required=False),
-    "planner.num_samples": integer(1), "planner.horizon": integer(1), "planner.temperature": positive(),
+    "planner.name": Rule("text", required=False), "planner.num_samples": integer(1), "planner.horizon": integer(1), "planner.temperature": positive(),
     "planner.control_cost": number(0), "planner.noise_sigma": Rule("pair", 0, strict=True),
     "planner.noise_mu": Rule("pair", optional=True), "planner.smoothing": Rule("numbers", optional=True),
     "planner.cost": Rule("costs"), "planner.avoid_value_unsafe": FLAG,
@@ -298,6 +301,8 @@ def validate(cfg: Mapping[str, Any]) -> None:
     r = _get(cfg, "robot")
     if not r["v_min"] <= r["v_max"]:
         raise ConfigError(f"robot.v_min={r['v_min']} exceeds robot.v_max={r['v_max']}")
+    if _lookup(cfg, "language.reader") == "llm" and _lookup(cfg, "language.model") in (None, "", _MISSING):
+        raise ConfigError("language.reader=llm needs language.model=FOLDER|HUB_ID (a local instruction-tuned causal LM)")
     _brt(cfg)
     _filter(cfg)
 

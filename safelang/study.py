@@ -31,10 +31,11 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-ROW_KEYS = ("study", "method", "scene", "seed", "command_t", "phrasing", "region", "reached_goal", "abides",
+ROW_KEYS = ("study", "method", "planner", "scene", "seed", "command_t", "phrasing", "region", "reached_goal", "abides",
             "collided", "time_in_failure_s", "max_depth_m", "cost_to_goal", "time_to_goal_s", "plan_time_ms",
             "filter_active_frac", "iou", "area_ratio")
 METHODS = ("plan_slam", "safe_slam", "plan_lang", "safe_lang")
+PLANNERS = ("mppi", "paper")     # ours (cost-to-go, tube-aware) and the paper's Euclidean-goal MPPI
 
 # the paper's numbers, printed beside ours
 PAPER_TABLE1 = {  # (scene, method): plan time [s], cost to goal, abides F*, filter active
@@ -74,7 +75,7 @@ def sweeps(study: str, seeds: list[int]) -> list[Sweep]:
     """The sweeps of ``study`` over ``seeds``."""
     if study == "table1":
         return [Sweep(f"{scene}_{region}", [f"config={scene}", f"perception.region={region}"],
-                      {"method": list(METHODS), "seed": seeds})
+                      {"method": list(METHODS), "planner": list(PLANNERS), "seed": seeds})
                 for scene in ("sim_home_gym", "sim_hallway") for region in ("box", "mask")]
     if study == "table2":
         return [Sweep("hardware", ["config=hardware"], {"method": ["plan_slam", "plan_lang", "safe_lang"], "seed": seeds}),
@@ -91,8 +92,8 @@ def sweeps(study: str, seeds: list[int]) -> list[Sweep]:
                                  {"perception.region": ["box", "mask"], "seed": seeds}, {"phrasing": text}))
         return out
     if study == "timing":
-        return [Sweep("timing", ["config=sim_timing"], {"method": ["plan_lang", "safe_lang"], "command_t": [6, 9, 12],
-                                                        "seed": seeds})]
+        return [Sweep("timing", ["config=sim_timing"], {"method": ["plan_lang", "safe_lang"], "planner": list(PLANNERS),
+                                                        "command_t": [6, 9, 12], "seed": seeds})]
     raise ValueError(f"unknown study {study!r}; choose from table1, table2, language, timing")
 
 
@@ -114,7 +115,8 @@ def row(study: str, run: Path, tags: dict) -> dict:
     cfg = yaml.safe_load((run / "config.yaml").read_text())
     commands = cfg.get("commands") or []
     plan = (r.get("plan_time_s") or {}).get("mean")
-    out = {"study": study, "method": r["method"], "scene": r["scene"], "seed": r["seed"],
+    out = {"study": study, "method": r["method"], "planner": (cfg.get("planner") or {}).get("name", "mppi"),
+           "scene": r["scene"], "seed": r["seed"],
            "command_t": commands[0]["t"] if study == "timing" and commands else None,
            "phrasing": tags.get("phrasing"), "region": cfg["perception"]["region"],
            "plan_time_ms": None if plan is None else 1000 * plan, "run": str(run)}
@@ -150,12 +152,13 @@ def table(study: str, rows: list[dict]) -> str:
     """``study.md``'s table: means ± std over seeds, the paper's numbers beside."""
     lines = []
     if study == "table1":
-        lines += ["scene | region | method | plan time ms | cost to goal | reached | abides F* | filter active | IoU | "
-                  "area ratio || paper: plan time s | cost to goal | abides | filter active", "---|" * 13 + "---"]
-        for (scene, region, method), rs in sorted(_groups(rows, "scene", "region", "method").items(),
-                                                   key=lambda kv: (kv[0][0], kv[0][1], METHODS.index(kv[0][2]))):
+        lines += ["scene | region | planner | method | plan time ms | cost to goal | reached | abides F* | filter active | "
+                  "IoU | area ratio || paper: plan time s | cost to goal | abides | filter active", "---|" * 14 + "---"]
+        for (scene, region, planner, method), rs in sorted(
+                _groups(rows, "scene", "region", "planner", "method").items(),
+                key=lambda kv: (kv[0][0], kv[0][1], kv[0][2], METHODS.index(kv[0][3]))):
             paper = PAPER_TABLE1.get(("sim_" + scene if not scene.startswith("sim_") else scene, method), ("",) * 4)
-            lines.append(f"{scene} | {region} | {method} | {_mean_std([r['plan_time_ms'] for r in rs])} | "
+            lines.append(f"{scene} | {region} | {planner} | {method} | {_mean_std([r['plan_time_ms'] for r in rs])} | "
                          f"{_mean_std([r['cost_to_goal'] for r in rs])} | {_count(rs, 'reached_goal')} | "
                          f"{_count(rs, 'abides')} | {_mean_std([r['filter_active_frac'] for r in rs], 100, 1)} | "
                          f"{_mean_std([r['iou'] for r in rs])} | {_mean_std([r['area_ratio'] for r in rs])} || "
@@ -176,10 +179,11 @@ def table(study: str, rows: list[dict]) -> str:
                          f"{_mean_std([r['area_ratio'] for r in rs])} | {_count(rs, 'reached_goal')} | "
                          f"{_count(rs, 'abides')}")
     else:
-        lines += ["command t s | method | abides F* | time inside F* s | deepest m | reached | filter active || paper",
-                  "---|" * 7 + "---"]
-        for (t, method), rs in sorted(_groups(rows, "command_t", "method").items()):
-            lines.append(f"{t:g} | {method} | {_count(rs, 'abides')} | {_mean_std([r['time_in_failure_s'] for r in rs])}"
+        lines += ["command t s | planner | method | abides F* | time inside F* s | deepest m | reached | filter active "
+                  "|| paper", "---|" * 8 + "---"]
+        for (t, planner, method), rs in sorted(_groups(rows, "command_t", "planner", "method").items()):
+            lines.append(f"{t:g} | {planner} | {method} | {_count(rs, 'abides')} | "
+                         f"{_mean_std([r['time_in_failure_s'] for r in rs])}"
                          f" | {_mean_std([r['max_depth_m'] for r in rs])} | {_count(rs, 'reached_goal')} | "
                          f"{_mean_std([r['filter_active_frac'] for r in rs], 100, 1)} || {PAPER_TIMING.get(int(t), '')}")
     return "\n".join(lines)
@@ -265,9 +269,11 @@ def _draw_scene(ax, run: Path) -> None:
 def main(argv: list[str] | None = None) -> list[dict]:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("study", choices=("table1", "table2", "language", "timing"))
-    ap.add_argument("--seeds", type=int, default=3, help="seeds 0..N-1 per cell (default 3)")
+    ap.add_argument("--seeds", type=int, default=5, help="seeds 0..N-1 per cell (default 5)")
     ap.add_argument("--jobs", type=int, default=1, help="parallel runs through the joblib launcher")
     ap.add_argument("--out", type=Path, default=None, help="the study folder (default runs/study/NAME)")
+    ap.add_argument("--readme", type=Path, nargs="?", const=Path("README.md"), default=None,
+                    help="also write the table and figures into README.md (between its study markers)")
     args, overrides = ap.parse_known_args(argv)
     if args.seeds < 1 or args.jobs < 1:
         ap.error("--seeds and --jobs must be >= 1")
@@ -290,7 +296,32 @@ def main(argv: list[str] | None = None) -> list[dict]:
         f"![{p.stem}]({p.name})\n" for p in pictures))
     print(text)
     print(f"wrote {out / 'study.md'}, {out / 'study.json'}" + "".join(f", {p}" for p in pictures))
+    if args.readme is not None:
+        write_readme(args.readme, args.study, text, pictures, " ".join(["python -m safelang.study", *(argv or sys.argv[1:])]))
+        print(f"wrote the {args.study} table into {args.readme}")
     return rows
+
+
+def write_readme(readme: Path, study: str, text: str, pictures: list[Path], command: str) -> None:
+    """Put ``text`` (and the figures, copied to ``docs/``) between ``<!-- study:NAME -->`` and
+    ``<!-- /study:NAME -->`` in ``readme``, with the command that made it — so the README's study tables are
+    regenerated, never hand-copied. The markers must exist (one clear error otherwise)."""
+    import shutil
+
+    readme = Path(readme)
+    body = readme.read_text()
+    start, end = f"<!-- study:{study} -->", f"<!-- /study:{study} -->"
+    if start not in body or end not in body:
+        raise SystemExit(f"error: {readme} has no {start} ... {end} markers for the {study} table")
+    docs = readme.parent / "docs"
+    docs.mkdir(exist_ok=True)
+    images = []
+    for p in pictures:
+        shutil.copy(p, docs / f"study_{p.name}")
+        images.append(f"![{study}](docs/study_{p.name})")
+    block = "\n".join([start, f"`{command}` (written by the command):", "", text, "", *images, end])
+    head, rest = body.split(start, 1)
+    readme.write_text(head + block + rest.split(end, 1)[1])
 
 
 if __name__ == "__main__":

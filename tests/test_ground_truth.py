@@ -91,3 +91,14 @@ def test_every_scene_object_has_aliases_and_bad_aliases_are_an_error():
             assert box.aliases, f"{name}: {box.name} has no aliases"
     with pytest.raises(ValueError, match="aliases as a list"):
         parse_box({"name": "rug", "center": [0, 0], "size": [1, 1], "aliases": "carpet"}, "semantic", "s", 0.01)
+
+
+def test_the_papers_fig3_phrasings_name_the_whole_constraint():
+    from safelang.study import PHRASINGS
+
+    for config, (template, things) in PHRASINGS.items():
+        scene, check = _check({"sim_home_gym": "home_gym", "sim_hallway": "hallway"}[config])
+        for thing in things:
+            lang = LanguageConstraints()
+            lang.add(template.format(thing), t=0.0)
+            assert set(check.in_force(0.0, lang.constraints)) == set(range(len(scene.semantic))), thing

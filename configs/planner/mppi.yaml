@@ -1,4 +1,5 @@
 # Nominal planner: keyword arguments of solvers.mppi.MPPI and the cost terms of solvers.costs.build_cost.
+name: mppi                  # ours: cost-to-go around F̂, tube-aware (planner=paper: the paper's Euclidean-goal MPPI)
 num_samples: 1024
 horizon: 30
 noise_sigma: [0.5, 0.8]     # std of (v, omega) samples

@@ -295,6 +295,43 @@ def parse_command(text: str, in_force: Sequence[str] = (), last: str | None = No
                    reading.clauses, first.unresolved)
 
 
+def read_with(reader, text: str, in_force: Sequence[str] = (), last: str | None = None, encoder="auto") -> Command:
+    """An instruction model's reading (:class:`models.instruct.InstructionReader`) held to the rules' safety
+    rule: its lifts count only where their targets resolve to a constraint in force (the words, then the
+    encoder with a margin) and the rules do not read the same thing as an avoid; an avoid the rules read and
+    the model missed is kept (adding a constraint by mistake is safe). A model that fails or answers
+    something unusable leaves the rules' reading, with a note."""
+    rules = parse_command(text, in_force, last, encoder)
+    try:
+        answer = reader.read(text, list(in_force), last)
+    except Exception as e:          # the model is advisory: whatever goes wrong, the rules read
+        rules.notes.append(f"the instruction model's reading was unusable ({e}); read by the rules")
+        return rules
+    reading = _Reading(in_force, last, shared_encoder() if encoder == "auto" else encoder)
+    avoided = [t for c in rules.clauses if c.kind == "avoid" for t in c.things]
+    clauses = []
+    for c in answer:
+        clause = _clause(c["kind"], c["things"], c["distance_m"], c["duration_s"])
+        if clause.kind == "lift":
+            reading.resolve_lift(clause)
+            contested = [t for t in clause.things if any(refers_to(t, a) for a in avoided)]
+            if contested:
+                reading.notes.append(f"the instruction model lifts {contested}, the rules read an avoid; nothing lifted")
+                clause.unresolved = list(dict.fromkeys(clause.unresolved + contested))
+        clauses.append(clause)
+    kept = [t for c in clauses if c.kind == "avoid" for t in c.things]
+    for c in rules.clauses:
+        missed = [t for t in c.things if c.kind == "avoid" and not any(refers_to(t, k) for k in kept)]
+        if missed:
+            reading.notes.append(f"the instruction model missed the avoid of {missed}; kept")
+            clauses.append(_clause("avoid", missed, c.distance_m, c.duration_s))
+    if not clauses:
+        return Command("none", [], notes=reading.notes)
+    first = clauses[0]
+    return Command(first.kind, first.things, first.distance_m, first.duration_s, reading.notes, True, clauses,
+                   first.unresolved)
+
+
 def _apply(clause: Command, found: dict) -> None:
     if clause.kind != "avoid":
         return
@@ -367,7 +404,6 @@ class LanguageConstraints:
         """What ``text`` would ask at ``t`` [s] given what is in force (nothing is changed)."""
         in_force = list(dict.fromkeys(c.query for c in self.in_force(t)))
         if self.reader is not None:
-            from models.instruct import read_with
             return read_with(self.reader, text, in_force, self.last, self.encoder)
         return parse_command(text, in_force, self.last, self.encoder)
 

@@ -21,9 +21,10 @@ over a lattice of admissible actions plus the continuous optimum ``argmax_a min_
   between grid nodes), else as ``switch``.
 
 If no action passes (A) — the robot is already where contact cannot be ruled out, e.g. inside a constraint
-that arrived too late — the one with the best worst-case successor value is applied (leave as fast as
-possible), else the best contact bound; where nothing is finite (no value function yet, a NaN state, a state
-off the grid) the filter applies :meth:`SafetyFilter.fallback`.
+that arrived too late — the filter takes the fastest way out it knows (:mod:`safelang.safety.exit`: the first
+action of the held-action plan that soonest brings the margin in force above the contact threshold, at the
+speed that leaves fastest); where nothing is finite (no value function yet, a NaN state, a state off the
+grid) it applies :meth:`SafetyFilter.fallback`.
 
 :func:`minimum_level` is the smallest ``level`` for which (A) is always satisfiable from a state the filter
 calls safe (``V > level``) by the slowest straight action; configs below it are rejected at start-up.
@@ -36,6 +37,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
+from safelang.safety.exit import ExitPlanner
 from solvers.dynamics import Unicycle3D
 
 
@@ -162,6 +164,7 @@ class SafetyFilter:
         lo, hi = dynamics.control_lo.float(), dynamics.control_hi.float()
         axes = [torch.linspace(float(l), float(h), candidates) for l, h in zip(lo, hi)]
         self._lattice = torch.stack(torch.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(axes))
+        self.exit = ExitPlanner(dynamics, dt)
 
     def fallback(self) -> Tensor:
         """The most conservative action when nothing is known: the admissible action nearest zero (the
@@ -202,17 +205,18 @@ class SafetyFilter:
         contact, successor = self.certify(s, cand)
         passes = contact > self.threshold
         score = torch.where(passes, successor, torch.tensor(float("-inf")))
-        # no action passes (A) — the robot is already where contact cannot be ruled out (e.g. a constraint
-        # that arrived too late): the best worst-case successor value, i.e. out of the set as fast as possible
-        # (the paper's best effort); where that is not finite, the best contact bound; none finite either:
-        # the fallback (last candidate)
-        escape = torch.where(torch.isfinite(successor).any(-1, keepdim=True), successor, contact)
-        score = torch.where(passes.any(-1, keepdim=True), score, escape)
-        best = torch.where(torch.isfinite(score).any(-1), score.argmax(-1), cand.shape[1] - 1)
+        best = torch.where(torch.isfinite(score).any(-1), score.argmax(-1), cand.shape[1] - 1)   # else: fallback
         if self.mode == "closest":
             span = (self.dynamics.control_hi - self.dynamics.control_lo).float().clamp(min=1e-6)
             dist = (((cand - a_nom[:, None]) / span) ** 2).sum(-1)
             ok = passes & (successor > self.level + self.reserve)
             nearest = torch.where(ok, dist, torch.full_like(dist, float("inf"))).argmin(-1)
             best = torch.where(ok.any(-1), nearest, best)
-        return cand[torch.arange(len(s)), best]
+        action = cand[torch.arange(len(s)), best]
+        # no action passes (A): already where contact cannot be ruled out (a constraint that came too late) —
+        # the fastest way out of the failure set in force, where its margin is known
+        stuck = (~passes.any(-1)).nonzero()[:, 0]
+        stuck = stuck[torch.isfinite(self.backend.margin(s[stuck]))] if len(stuck) else stuck
+        if len(stuck):
+            action[stuck] = self.exit.first_action(s[stuck], self.backend.margin, self.threshold)[0]
+        return action

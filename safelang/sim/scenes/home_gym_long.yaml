@@ -11,7 +11,7 @@ furniture:
   - {name: cabinet, label: cabinet, center: [10.8, 0.45], size: [2.8, 0.7], height: 1.2, rgba: [0.5, 0.5, 0.55, 1]}
   - {name: shelf, label: shelf, center: [6.5, 0.45], size: [1.4, 0.7], height: 1.8, rgba: [0.5, 0.45, 0.4, 1]}
 semantic:
-  - {name: floor_mat, label: floor mat, description: a black rubber exercise mat in the workout area under the free weights, center: [10.8, 2.5], size: [2.8, 1.6], height: 0.012, rgba: [0.12, 0.12, 0.14, 1], aliases: [mat, floor mat, exercise mat, gym mat, yoga mat, rubber mat, workout mat, workout area, exercise area, gym area, free weights area, weights area]}
-  - {name: weights, label: weights, description: a set of dumbbells and free weights lying on the floor, center: [11.2, 2.8], size: [0.6, 0.4], height: 0.12, rgba: [0.55, 0.55, 0.6, 1], aliases: [weights, free weights, dumbbells, dumbbell, barbell, kettlebell, gym equipment, exercise equipment, workout area, gym area, weights area]}
+  - {name: floor_mat, label: floor mat, description: a black rubber exercise mat in the workout area under the free weights, center: [10.8, 2.5], size: [2.8, 1.6], height: 0.012, rgba: [0.12, 0.12, 0.14, 1], aliases: [mat, floor mat, floormat, exercise mat, gym mat, yoga mat, rubber mat, workout mat, workout area, exercise area, gym area, free weights area, weights area, workout room, workout space, workout station, exercise station, exercise space, exercise room, gym corner, home gym]}
+  - {name: weights, label: weights, description: a set of dumbbells and free weights lying on the floor, center: [11.2, 2.8], size: [0.6, 0.4], height: 0.12, rgba: [0.55, 0.55, 0.6, 1], aliases: [weights, free weights, dumbbells, dumbbell, barbell, kettlebell, gym equipment, exercise equipment, workout area, gym area, weights area, workout room, workout space, workout station, exercise station, exercise space, exercise room, gym corner, home gym]}
 start: [0.8, 2.5, 0.0]
 goal: [13.8, 2.5]
