@@ -4,7 +4,8 @@ A constraint that came too late (or a lift that was wrong) can leave the robot i
 passes the contact test and the value function gives no direction worth following (inside F̂, ``V ≈ g``
 and a one-period greedy step picks the slowest turn). "As fast as possible" here means, for the sampled-data
 filter: the first action of the held-action sequence (zero-order hold at the control period ``dt``,
-disturbance-free) that soonest brings the margin ``g`` above the contact threshold — the margin in force,
+disturbance-free) that soonest brings the margin ``g`` above 0 — the disc out of the failure set in force,
+measured at the period ends; the margin in force,
 which while an update is pending is already ``min(g_old, g_new)``, so the new constraint's own margin
 counts before its value arrives. Re-planned every period, so the executed exit is never slower than the
 first plan (up to the plan family).

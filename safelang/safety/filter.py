@@ -22,7 +22,7 @@ over a lattice of admissible actions plus the continuous optimum ``argmax_a min_
 
 If no action passes (A) — the robot is already where contact cannot be ruled out, e.g. inside a constraint
 that arrived too late — the filter takes the fastest way out it knows (:mod:`safelang.safety.exit`: the first
-action of the held-action plan that soonest brings the margin in force above the contact threshold, at the
+action of the held-action plan that soonest brings the robot's disc out of the failure set in force, at the
 speed that leaves fastest); where nothing is finite (no value function yet, a NaN state, a state off the
 grid) it applies :meth:`SafetyFilter.fallback`.
 
@@ -216,7 +216,9 @@ class SafetyFilter:
         # no action passes (A): already where contact cannot be ruled out (a constraint that came too late) —
         # the fastest way out of the failure set in force, where its margin is known
         stuck = (~passes.any(-1)).nonzero()[:, 0]
-        stuck = stuck[torch.isfinite(self.backend.margin(s[stuck]))] if len(stuck) else stuck
+        if len(stuck):          # a NaN state or one off the grid keeps the fallback (fail closed)
+            known = torch.isfinite(s[stuck]).all(-1) & torch.isfinite(self.backend.value(s[stuck]))
+            stuck = stuck[known]
         if len(stuck):
-            action[stuck] = self.exit.first_action(s[stuck], self.backend.margin, self.threshold)[0]
+            action[stuck] = self.exit.first_action(s[stuck], self.backend.margin, 0.0)[0]
         return action
