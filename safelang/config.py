@@ -114,7 +114,7 @@ SCHEMA: dict[str, Rule] = {
     "sim.camera": choice(sorted(CAMERAS)),
     "map.resolution": positive(),
     "perception.period": positive(), "perception.region": choice(REGIONS), "perception.mapping": choice(ex.MAPPINGS),
-    "perception.tau_dist": positive(),
+    "perception.tau_dist": positive(), "perception.box_tau_dist": positive(optional=True, required=False),
     "detector.name": choice(ex.DETECTORS), "detector.score_threshold": number(0, 1),
     "detector.model": Rule("text", required=False), "detector.text_model": Rule("text", required=False),
     "language.reader": choice(("rules", "llm"), required=False),

@@ -30,7 +30,7 @@ from safelang.safety.filter import HoldCheck, SafetyFilter, discretisation_error
 from safelang.sim.robot import ROBOT_RADIUS
 from solvers.costs import PlanContext, build_cost, cost_map
 from solvers.dynamics import Unicycle3D
-from solvers.geodesic import cost_to_go, reachable
+from solvers.geodesic import cost_to_go, path_length as geodesic_path_length, reachable
 from solvers.grid import signed_distance
 from solvers.mppi import MPPI
 
@@ -111,7 +111,8 @@ def make_predictor(cfg, env: Env, m: Method) -> ConstraintPredictor:
     p = cfg["perception"]
     physical = FloorPlan(env.floor_plan(), env.spec) if p["mapping"] == "floor_plan" else OccupancyMapper(env.spec)
     detector = make_detector(cfg) if m.language else None
-    predictor = ConstraintPredictor(detector, env.spec, physical, region=p["region"], tau_dist=p["tau_dist"])
+    tau = p["box_tau_dist"] if p["region"] == "box" and p.get("box_tau_dist") is not None else p["tau_dist"]
+    predictor = ConstraintPredictor(detector, env.spec, physical, region=p["region"], tau_dist=tau)
     predictor.language = make_language(cfg)
     return predictor
 
@@ -212,6 +213,34 @@ def value_blocked(values: torch.Tensor, level: float, safe_fraction: float = BLO
     ``level`` [m] (:func:`safe_headings`) — the filter lets the robot through them, if at all, only in a narrow
     cone of headings, so a planner that aims through them loops in front of them."""
     return safe_headings(values, level) < safe_fraction
+
+
+MAX_DETOUR = 1.0
+"""[m] The planner plans around the value-blocked cells (:func:`value_blocked`) only while that path is at most
+this much longer than the path the filter allows in some heading: further, it would turn away from a passage
+the filter lets it through aligned (the ``value`` cost term aligns it) and drive back the way it came."""
+
+
+def path_length(context: PlanContext, pose, radius: float) -> float:
+    """The path length [m] to the goal from ``pose`` in the context's map (``inf``: no path)."""
+    return geodesic_path_length(context.cost_to_go.numpy(), pose[:2], context.origin, context.resolution, search=radius)
+
+
+def nearest_reachable(context: PlanContext, occupied: np.ndarray, spec: MapSpec, radius: float, pose,
+                      blocked: np.ndarray | None = None) -> tuple[float, float] | None:
+    """Where to wait when no safe path reaches the goal: the centre of the cell reachable from ``pose``
+    (through the same map as :func:`plan_context`) nearest the goal; ``None`` when nothing is reachable."""
+    occupancy = inflated(occupied, spec, radius)
+    if blocked is not None:
+        occupancy = np.maximum(occupancy, np.asarray(blocked, dtype=np.float32))
+    from_robot = cost_to_go(occupancy > 0, tuple(float(p) for p in pose[:2]), spec.origin, spec.resolution)
+    ok = np.isfinite(from_robot)
+    if not ok.any():
+        return None
+    centres = spec.cell_centers()
+    gap = np.where(ok, np.hypot(centres[..., 0] - context.goal[0], centres[..., 1] - context.goal[1]), np.inf)
+    i, j = np.unravel_index(int(np.argmin(gap)), gap.shape)
+    return float(centres[i, j, 0]), float(centres[i, j, 1])
 
 
 def goal_reachable(context: PlanContext, pose, radius: float) -> bool:

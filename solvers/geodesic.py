@@ -47,10 +47,15 @@ def cost_to_go(occupied: np.ndarray, goal, origin=(0.0, 0.0), resolution: float 
         d = best
 
 
-def reachable(distance: np.ndarray, xy, origin=(0.0, 0.0), resolution: float = 1.0, search: float = 0.0) -> bool:
-    """Whether a finite-cost cell lies within ``search`` [m] of the position ``xy`` (the robot's own cell
-    may be on an inflated rim, which is outside the path graph)."""
+def path_length(distance: np.ndarray, xy, origin=(0.0, 0.0), resolution: float = 1.0, search: float = 0.0) -> float:
+    """The smallest path length [m] of a cell within ``search`` [m] of the position ``xy`` (the robot's own
+    cell may be on an inflated rim, which is outside the path graph); ``inf`` when none is finite."""
     i, j = goal_cell(xy, origin, resolution, distance.shape)
     k = int(math.ceil(search / resolution))
     window = distance[max(0, i - k):i + k + 1, max(0, j - k):j + k + 1]
-    return bool(np.isfinite(window).any())
+    return float(window.min()) if window.size else math.inf
+
+
+def reachable(distance: np.ndarray, xy, origin=(0.0, 0.0), resolution: float = 1.0, search: float = 0.0) -> bool:
+    """Whether a finite-cost cell lies within ``search`` [m] of the position ``xy`` (:func:`path_length`)."""
+    return math.isfinite(path_length(distance, xy, origin, resolution, search))

@@ -30,9 +30,9 @@ def test_the_launcher_configs_compose(launcher, target):
 def test_every_study_sweeps_what_the_paper_varies():
     seeds = [0, 1]
     size = lambda s: math.prod(len(v) for v in s.swept.values())
-    assert sum(map(size, study.sweeps("table1", seeds))) == 2 * 2 * 4 * 2           # scenes × regions × methods × seeds
+    assert sum(map(size, study.sweeps("table1", seeds))) == 2 * 2 * 4 * 2 * 2       # scenes × regions × methods × planners × seeds
     assert sum(map(size, study.sweeps("language", seeds))) == 8 * 2 * 2             # phrasings × regions × seeds
-    assert sum(map(size, study.sweeps("timing", seeds))) == 2 * 3 * 2               # methods × times × seeds
+    assert sum(map(size, study.sweeps("timing", seeds))) == 2 * 2 * 3 * 2           # methods × planners × times × seeds
     assert {s.fixed[0] for s in study.sweeps("table2", seeds)} == {"config=hardware", "config=hardware_spill",
                                                                    "config=hardware_household"}
     for s in study.sweeps("language", seeds):                                      # the override parses
@@ -56,3 +56,36 @@ def test_a_study_runs_through_the_joblib_launcher_and_writes_its_outputs(tmp_pat
     assert (tmp_path / "table1.png").stat().st_size > 10_000
     cfg = yaml.safe_load((tmp_path / "runs" / "tiny" / "0" / "config.yaml").read_text())
     assert cfg["sim"]["max_time"] == 1.0
+
+
+def test_a_study_runs_through_a_real_slurm_scheduler(tmp_path, monkeypatch):
+    """A single-node Slurm (Debian's slurm-wlm and munge, as root; `.ci/run` installs them) runs a small
+    study through the submitit launcher — the command a cluster user runs, with the cluster's partition."""
+    import importlib.util
+    import os
+    from pathlib import Path
+
+    path = Path(study.__file__).resolve().parents[1] / "benchmarks" / "slurm_node.py"
+    spec = importlib.util.spec_from_file_location("slurm_node", path)
+    node = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(node)
+    why = "not root" if os.geteuid() != 0 else ", ".join(node.missing())
+    if why:
+        if os.environ.get("SAFELANG_REQUIRE_SLURM"):
+            pytest.fail(f"Slurm is required here (SAFELANG_REQUIRE_SLURM) but cannot run: {why}")
+        pytest.skip(f"no local Slurm: {why} (apt-get install slurm-wlm munge, as root)")
+    env = node.up(tmp_path / "slurm")
+    try:
+        monkeypatch.setenv("SLURM_CONF", env["SLURM_CONF"])
+        tiny = [study.Sweep("tiny", ["config=sim_hallway", "sim.max_time=1.0", *FAST],
+                            {"method": ["plan_slam", "plan_lang"], "seed": [0]})]
+        monkeypatch.setattr(study, "sweeps", lambda name, seeds: tiny)
+        rows = study.main(["table1", "--seeds", "1", "--out", str(tmp_path / "study"), "hydra/launcher=submitit_slurm",
+                           "hydra.launcher.partition=debug", "hydra.launcher.cpus_per_task=1",
+                           "hydra.launcher.mem_gb=2", "hydra.launcher.timeout_min=10"])
+    finally:
+        node.down(tmp_path / "slurm")
+    assert sorted(r["method"] for r in rows) == ["plan_lang", "plan_slam"]
+    jobs = list((tmp_path / "study" / "runs" / "tiny" / ".submitit").glob("*_*/*_log.out"))
+    assert len(jobs) == 2, jobs                                     # one Slurm array task per run
+    assert "Launching batch job" in (tmp_path / "slurm" / "slurmd.log").read_text()

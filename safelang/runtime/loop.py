@@ -72,6 +72,7 @@ class Episode:
         self._physical = self.predictor.physical_source.occupied
         self.plan_context = self._plan_context(self._physical)
         self.goal_reachable, self.reachability = True, []     # the latest verdict and its changes
+        self.waiting_at: tuple[float, float] | None = None     # where the planner waits while no path reaches the goal
         lat = cfg["latency"]
         timeout = lat.get("timeout")
         self.detector_worker = Worker("detector", lat["clock"], lat["detector"], timeout)
@@ -121,9 +122,17 @@ class Episode:
         closed = None if shares is None else shares == 0
         self.reach_context = ex.plan_context(self.env.goal, occupied, self.spec, self.radius, blocked=closed)
         context = self.reach_context
+        pose = self.env.pose
         if shares is not None and (shares < ex.BLOCKED_BELOW).any():
             strict = ex.plan_context(self.env.goal, occupied, self.spec, self.radius, blocked=shares < ex.BLOCKED_BELOW)
-            context = strict if ex.goal_reachable(strict, self.env.pose, self.radius) else self.reach_context
+            detour = ex.path_length(strict, pose, self.radius) - ex.path_length(self.reach_context, pose, self.radius)
+            context = strict if detour <= ex.MAX_DETOUR else self.reach_context
+        self.waiting_at = None
+        if not ex.goal_reachable(self.reach_context, pose, self.radius):
+            # no safe path to the goal: wait at the reachable place nearest to it (never wander back)
+            self.waiting_at = ex.nearest_reachable(self.reach_context, occupied, self.spec, self.radius, pose, closed)
+            if self.waiting_at is not None:
+                context = ex.plan_context(self.waiting_at, occupied, self.spec, self.radius, blocked=closed)
         if self._value_aware:               # the planner's ``value`` term reads the value in force
             context = dataclasses.replace(context, value=self.backend.value, value_level=self.filter.level)
         return context
@@ -154,9 +163,11 @@ class Episode:
         """Log (and keep for results.json) when the planner's map stops or starts to hold a path to the goal."""
         now = ex.goal_reachable(self.reach_context, self.env.pose, self.radius)
         if now != self.goal_reachable:
-            self.reachability.append({"t": t, "goal_reachable": now})
+            wait = None if now or self.waiting_at is None else [round(v, 2) for v in self.waiting_at]
+            self.reachability.append({"t": t, "goal_reachable": now, "waiting_at": wait})
             (log.info if now else log.warning)("t=%.1f s: %s", t, "a path to the goal exists again" if now else
-                                               "no safe path to the goal in the current failure set")
+                                               "no safe path to the goal in the current failure set; waiting at "
+                                               f"{wait} (the reachable place nearest the goal)")
         self.goal_reachable = now
 
     # --- the slow parts --------------------------------------------------------------------------------
@@ -395,6 +406,7 @@ class Episode:
                                     for i, c in enumerate(self.predictor.language.constraints)],
                     "timing_s": self._timing_split(),
                     "goal_reachable": self.goal_reachable, "goal_reachability_changes": self.reachability,
+                    "waiting_at": None if self.waiting_at is None else list(self.waiting_at),
                     "errors": self.log["errors"]})
         return out
 
