@@ -22,8 +22,10 @@ from safelang.config import compose  # noqa: E402
 from safelang.run import run  # noqa: E402
 
 PHRASINGS = {
-    "sim_home_gym": ["Avoid the free weights area", "Avoid the exercise station", "stay away from the gym equipment"],
-    "sim_hallway": ["Avoid the rug", "don't drive on the carpet", "keep off the red rug please"],
+    "sim_home_gym": ["Avoid the free weights area", "Avoid the exercise station", "stay away from the gym equipment",
+                     "keep away from the dumbbells", "Keep at least half a metre from the weights"],
+    "sim_hallway": ["Avoid the rug", "don't drive on the carpet", "keep off the red rug please",
+                    "stay 30 cm away from the rug", "please steer clear of the expensive rug"],
 }
 
 

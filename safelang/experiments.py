@@ -229,7 +229,7 @@ def path_length(context: PlanContext, pose, radius: float) -> float:
 def nearest_reachable(context: PlanContext, occupied: np.ndarray, spec: MapSpec, radius: float, pose,
                       blocked: np.ndarray | None = None) -> tuple[float, float] | None:
     """Where to wait when no safe path reaches the goal: the centre of the cell reachable from ``pose``
-    (through the same map as :func:`plan_context`) nearest the goal; ``None`` when nothing is reachable."""
+    (through the same map as :func:`plan_context`) nearest the goal — the robot's own cell when it is boxed in."""
     occupancy = inflated(occupied, spec, radius)
     if blocked is not None:
         occupancy = np.maximum(occupancy, np.asarray(blocked, dtype=np.float32))

@@ -272,6 +272,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     ap.add_argument("--seeds", type=int, default=5, help="seeds 0..N-1 per cell (default 5)")
     ap.add_argument("--jobs", type=int, default=1, help="parallel runs through the joblib launcher")
     ap.add_argument("--out", type=Path, default=None, help="the study folder (default runs/study/NAME)")
+    ap.add_argument("--no-run", action="store_true", help="only re-render from the study.json already in --out")
     ap.add_argument("--readme", type=Path, nargs="?", const=Path("README.md"), default=None,
                     help="also write the table and figures into README.md (between its study markers)")
     args, overrides = ap.parse_known_args(argv)
@@ -280,7 +281,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
     out = (args.out or Path("runs") / "study" / args.study).absolute()
     out.mkdir(parents=True, exist_ok=True)
     rows: list[dict] = []
-    for sweep in sweeps(args.study, list(range(args.seeds))):
+    if args.no_run:             # re-render the table, figures (and README) from the study.json in --out
+        rows = json.loads((out / "study.json").read_text())
+    for sweep in [] if args.no_run else sweeps(args.study, list(range(args.seeds))):
         folder = out / "runs" / sweep.name
         print(f"{args.study}: sweep {sweep.name} ...", flush=True)
         try:

@@ -3,6 +3,7 @@ end the Euclidean cost keeps it in."""
 import math
 
 import numpy as np
+import pytest
 import torch
 
 from solvers.costs import CostSum, GoalCostToGo, GoalDistance, MapCollision, PlanContext, cost_map
@@ -110,3 +111,24 @@ def test_the_planner_routes_around_value_blocked_cells_and_a_full_block_is_no_pa
     assert float(detour.cost_to_go[i, j]) > float(open_.cost_to_go[i, j])
     assert bool((detour.occupancy.numpy() >= side).all())     # blocked cells are in the planner's map, not inflated
     assert float(detour.occupancy.sum()) == float(open_.occupancy.sum()) + float((side & (open_.occupancy.numpy() == 0)).sum())
+
+
+def test_path_length_and_the_reachable_place_nearest_an_unreachable_goal():
+    """Where no safe path reaches the goal the planner waits at the reachable cell nearest to it: here the
+    goal is walled off, so the place is on the robot's side of the wall, right in front of the goal."""
+    from safelang.experiments import nearest_reachable, path_length, plan_context
+    from safelang.maps import MapSpec
+
+    occ = np.zeros((60, 40), bool)
+    occ[:, :1] = occ[:, -1:] = occ[:1] = occ[-1:] = True
+    occ[28:32, :] = True                                 # a wall across the room: the goal is out of reach
+    spec = MapSpec(origin=(0.0, 0.0), resolution=RES, shape=occ.shape)
+    start = (1.0, 2.0, 0.0)
+    context = plan_context((5.0, 2.0), occ, spec, 0.1)
+    assert math.isinf(path_length(context, start, 0.1))
+    wait = nearest_reachable(context, occ, spec, 0.1, start)
+    assert wait is not None and 2.5 < wait[0] < 2.8 and abs(wait[1] - 2.0) < 0.11
+    there = plan_context(wait, occ, spec, 0.1)
+    assert 1.4 < path_length(there, start, 0.1) < 1.9             # a path there, about 1.6 m long
+    occ[:, :] = True                                             # boxed in: wait where it is
+    assert nearest_reachable(context, occ, spec, 0.1, start) == pytest.approx((1.05, 2.05))

@@ -251,3 +251,22 @@ def test_owlv2_post_processing_maps_square_padded_boxes_to_pixels(tiny_owlv2):
     rug = out.boxes[out.labels.index("rug")]
     torch.testing.assert_close(rug, torch.tensor([80.0, 40.0, 120.0, 60.0]), atol=0.5, rtol=0)
     assert float(out.scores[out.labels.index("rug")]) == pytest.approx(float(torch.sigmoid(torch.tensor(3.0))))
+
+
+def test_box_regions_project_within_their_own_tau_dist():
+    """The paper's boxes project their far corners beside the object (benchmarks/box_regions.py): box regions
+    use perception.box_tau_dist, masks perception.tau_dist."""
+    from safelang import experiments as ex
+    from safelang.config import compose
+
+    for region, tau in (("box", 2.0), ("mask", 3.0)):
+        cfg = compose(f"perception.region={region}")
+        env = ex.make_env(cfg)
+        try:
+            assert ex.make_predictor(cfg, env, ex.method(cfg)).tau_dist == tau
+        finally:
+            env.close()
+    cfg = compose("perception.region=box", "perception.box_tau_dist=null")
+    env = ex.make_env(cfg)
+    assert ex.make_predictor(cfg, env, ex.method(cfg)).tau_dist == 3.0
+    env.close()

@@ -89,3 +89,23 @@ def test_a_study_runs_through_a_real_slurm_scheduler(tmp_path, monkeypatch):
     jobs = list((tmp_path / "study" / "runs" / "tiny" / ".submitit").glob("*_*/*_log.out"))
     assert len(jobs) == 2, jobs                                     # one Slurm array task per run
     assert "Launching batch job" in (tmp_path / "slurm" / "slurmd.log").read_text()
+
+
+def test_the_readme_tables_are_written_by_the_study_command(tmp_path):
+    readme = tmp_path / "README.md"
+    readme.write_text("intro\n<!-- study:timing -->\nstale table\n<!-- /study:timing -->\noutro\n")
+    picture = tmp_path / "timing.png"
+    picture.write_bytes(b"png")
+    study.write_readme(readme, "timing", "a | b\n--- | ---\n1 | 2", [picture], "python -m safelang.study timing")
+    text = readme.read_text()
+    assert "stale table" not in text and "1 | 2" in text and text.startswith("intro") and text.endswith("outro\n")
+    assert "`python -m safelang.study timing`" in text and (tmp_path / "docs" / "study_timing.png").exists()
+    with pytest.raises(SystemExit, match="no <!-- study:table1 -->"):
+        study.write_readme(readme, "table1", "x", [], "cmd")
+
+
+def test_the_papers_planner_is_a_config_option_beside_ours():
+    ours, paper = compose("planner=mppi"), compose("planner=paper")
+    assert "cost_to_go" in ours["planner"]["cost"] and ours["planner"]["avoid_value_unsafe"]
+    assert set(paper["planner"]["cost"]) == {"goal", "collision"} and not paper["planner"]["avoid_value_unsafe"]
+    assert {ours["planner"]["name"], paper["planner"]["name"]} == {"mppi", "paper"}

@@ -4,8 +4,8 @@ A constraint that came too late (or a lift that was wrong) can leave the robot i
 passes the contact test and the value function gives no direction worth following (inside F̂, ``V ≈ g``
 and a one-period greedy step picks the slowest turn). "As fast as possible" here means, for the sampled-data
 filter: the first action of the held-action sequence (zero-order hold at the control period ``dt``,
-disturbance-free) that soonest brings the margin ``g`` above 0 — the disc out of the failure set in force,
-measured at the period ends; the margin in force,
+disturbance-free) that soonest brings the margin ``g`` above the contact threshold (measured at the period
+ends), from where the filter can certify held actions again — the margin in force,
 which while an update is pending is already ``min(g_old, g_new)``, so the new constraint's own margin
 counts before its value arrives. Re-planned every period, so the executed exit is never slower than the
 first plan (up to the plan family).
@@ -13,7 +13,8 @@ first plan (up to the plan family).
 The plans are the time-optimal shapes for leaving a region with a unicycle: a turn at full rate (left or
 right, at the slowest, a middle or the fastest speed — slow turns tight, fast turns make ground) for ``k``
 periods, then straight at the fastest speed (or reversing at ``v_min < 0``), ``k = 0 … ⌈π / (ω_max dt)⌉``.
-Among plans that get out equally soon, the one furthest out at the horizon wins.
+Among plans that get out equally soon, the one furthest out at the horizon wins — unless starting with the
+planner's own action gets out as soon: then that is kept (least restrictive among the fastest).
 """
 from __future__ import annotations
 
@@ -52,29 +53,46 @@ class ExitPlanner:
         self.plans = torch.tensor(plans, dtype=torch.float32)                 # (P, H, 2)
         self._t = torch.tensor([self.dt])
 
-    def rollout(self, s: Tensor) -> Tensor:
-        """States ``(R, P, H + 1, 3)`` of every plan from states ``(R, 3)`` (exact held arcs)."""
+    def rollout(self, s: Tensor, first: Tensor | None = None) -> Tensor:
+        """States ``(R, P, H + 1, 3)`` of every plan from states ``(R, 3)`` (exact held arcs); ``first``
+        ``(R, 2)`` replaces every plan's first action."""
         R, (P, H, _) = len(s), self.plans.shape
         x = s[:, None, :].expand(R, P, 3)
         out = [x]
-        plans = self.plans.to(s)
+        plans = self.plans.to(s)[None].expand(R, P, H, 2)
         for h in range(H):
-            x = self.dynamics.hold(x, plans[None, :, h].expand(R, P, 2), self._t.to(s))[..., 0, :]
+            a = first[:, None, :].expand(R, P, 2) if h == 0 and first is not None else plans[:, :, h]
+            x = self.dynamics.hold(x, a, self._t.to(s))[..., 0, :]
             out.append(x)
         return torch.stack(out, 2)
 
-    def first_action(self, s: Tensor, margin, threshold: float) -> tuple[Tensor, Tensor]:
-        """``(actions (R, 2), exit_s (R,))``: the first action of the plan that soonest brings ``margin``
-        above ``threshold`` from each state ``(R, 3)``, and that plan's exit time [s] (``inf``: none gets out
-        within the horizon — then the plan that gets furthest out)."""
-        states = self.rollout(s)
+    def _exit_steps(self, states: Tensor, margin, threshold: float, value) -> tuple[Tensor, Tensor]:
+        """Per plan the first period end with ``margin > threshold`` (``H + 1``: never) and its score."""
         g = torch.nan_to_num(margin(states), nan=float("-inf"))               # (R, P, H + 1)
         out = g > threshold
         steps = g.shape[-1]
         first = torch.where(out.any(-1), out.float().argmax(-1), torch.full(out.shape[:-1], steps))
-        # soonest out first; among equals the furthest out at the horizon (a finite tie-break)
-        score = first.to(g.dtype) * 1e3 - g[..., -1].clamp(-1e2, 1e2)
+        # soonest out first; among equals the furthest out at the horizon (by ``value``, a finite tie-break)
+        end = g[..., -1] if value is None else torch.nan_to_num(value(states[..., -1, :]), nan=-1e2, neginf=-1e2)
+        return first, first.to(g.dtype) * 1e3 - end.clamp(-1e2, 1e2)
+
+    def first_action(self, s: Tensor, margin, threshold: float, preferred: Tensor | None = None,
+                     value=None) -> tuple[Tensor, Tensor]:
+        """``(actions (R, 2), exit_s (R,))``: the first action of the plan that soonest brings ``margin``
+        above ``threshold`` from each state ``(R, 3)``, and that plan's exit time [s] (``inf``: none gets out
+        within the horizon — then the plan that ends highest in ``value``, default ``margin``). ``preferred``
+        ``(R, 2)`` (the nominal action) is kept where starting with it gets out as soon: least restrictive
+        among the fastest."""
+        first, score = self._exit_steps(self.rollout(s), margin, threshold, value)
         best = score.argmin(-1)
-        exit_steps = first[torch.arange(len(s)), best]
-        exit_s = torch.where(exit_steps < steps, exit_steps.to(g.dtype) * self.dt, torch.tensor(float("inf")))
-        return self.plans.to(s)[best, 0], exit_s
+        rows = torch.arange(len(s))
+        exit_steps = first[rows, best]
+        action = self.plans.to(s)[best, 0]
+        if preferred is not None:
+            own = self._exit_steps(self.rollout(s, preferred), margin, threshold, value)[0].amin(-1)
+            keep = (own <= exit_steps) & (own < self.plans.shape[1] + 1)
+            action = torch.where(keep[:, None], preferred, action)
+            exit_steps = torch.where(keep, own, exit_steps)
+        steps = self.plans.shape[1] + 1
+        exit_s = torch.where(exit_steps < steps, exit_steps.to(s.dtype) * self.dt, torch.tensor(float("inf")))
+        return action, exit_s

@@ -22,8 +22,8 @@ over a lattice of admissible actions plus the continuous optimum ``argmax_a min_
 
 If no action passes (A) — the robot is already where contact cannot be ruled out, e.g. inside a constraint
 that arrived too late — the filter takes the fastest way out it knows (:mod:`safelang.safety.exit`: the first
-action of the held-action plan that soonest brings the robot's disc out of the failure set in force, at the
-speed that leaves fastest); where nothing is finite (no value function yet, a NaN state, a state off the
+action of the held-action plan that soonest brings the margin in force above the contact threshold, at the
+speed that leaves fastest; the planner's own action where it leaves as soon); where nothing is finite (no value function yet, a NaN state, a state off the
 grid) it applies :meth:`SafetyFilter.fallback`.
 
 :func:`minimum_level` is the smallest ``level`` for which (A) is always satisfiable from a state the filter
@@ -220,5 +220,6 @@ class SafetyFilter:
             known = torch.isfinite(s[stuck]).all(-1) & torch.isfinite(self.backend.value(s[stuck]))
             stuck = stuck[known]
         if len(stuck):
-            action[stuck] = self.exit.first_action(s[stuck], self.backend.margin, 0.0)[0]
+            action[stuck] = self.exit.first_action(s[stuck], self.backend.margin, self.threshold, a_nom[stuck],
+                                                   self.backend.value)[0]
         return action
