@@ -20,8 +20,9 @@ over a lattice of admissible actions plus the continuous optimum ``argmax_a min_
   ``reserve`` above the level (riding the level exactly leaves no room for the value's interpolation error
   between grid nodes), else as ``switch``.
 
-If no action passes (A) — the robot is already where contact cannot be ruled out, e.g. inside a constraint
-that arrived too late — the filter takes the fastest way out it knows (:mod:`safelang.safety.exit`: the first
+If no action passes (A) on the rim of F̂ (closer than the contact threshold), the action with the best
+worst-case successor value is applied. Inside F̂ — a constraint that arrived too late — the filter takes the
+fastest way out it knows (:mod:`safelang.safety.exit`: the first
 action of the held-action plan that soonest brings the margin in force above the contact threshold, at the
 speed that leaves fastest; the planner's own action where it leaves as soon); where nothing is finite (no value function yet, a NaN state, a state off the
 grid) it applies :meth:`SafetyFilter.fallback`.
@@ -205,7 +206,11 @@ class SafetyFilter:
         contact, successor = self.certify(s, cand)
         passes = contact > self.threshold
         score = torch.where(passes, successor, torch.tensor(float("-inf")))
-        best = torch.where(torch.isfinite(score).any(-1), score.argmax(-1), cand.shape[1] - 1)   # else: fallback
+        # no action passes (A) on the rim of F̂ (closer than the contact threshold, not in it): the best
+        # worst-case successor value; where that is not finite, the best contact bound; else the fallback
+        escape = torch.where(torch.isfinite(successor).any(-1, keepdim=True), successor, contact)
+        score = torch.where(passes.any(-1, keepdim=True), score, escape)
+        best = torch.where(torch.isfinite(score).any(-1), score.argmax(-1), cand.shape[1] - 1)
         if self.mode == "closest":
             span = (self.dynamics.control_hi - self.dynamics.control_lo).float().clamp(min=1e-6)
             dist = (((cand - a_nom[:, None]) / span) ** 2).sum(-1)
@@ -213,12 +218,11 @@ class SafetyFilter:
             nearest = torch.where(ok, dist, torch.full_like(dist, float("inf"))).argmin(-1)
             best = torch.where(ok.any(-1), nearest, best)
         action = cand[torch.arange(len(s)), best]
-        # no action passes (A): already where contact cannot be ruled out (a constraint that came too late) —
-        # the fastest way out of the failure set in force, where its margin is known
+        # inside the failure set in force (a constraint that came too late): the fastest way out it knows
         stuck = (~passes.any(-1)).nonzero()[:, 0]
         if len(stuck):          # a NaN state or one off the grid keeps the fallback (fail closed)
             known = torch.isfinite(s[stuck]).all(-1) & torch.isfinite(self.backend.value(s[stuck]))
-            stuck = stuck[known]
+            stuck = stuck[known & (self.backend.margin(s[stuck]) <= 0)]
         if len(stuck):
             action[stuck] = self.exit.first_action(s[stuck], self.backend.margin, self.threshold, a_nom[stuck],
                                                    self.backend.value)[0]
