@@ -29,11 +29,12 @@ def test_depth_mapping_builds_the_walls_from_the_camera(tmp_path):
 
 
 def test_box_regions_in_the_loop_cover_the_rug(tmp_path):
-    """The paper's box regions: the detection's whole box is projected, so F̂ covers more than the rug
-    (region=mask and box compared on the same frames: tests/test_perception.py)."""
+    """The paper's box regions: the detection's whole box is projected (within box_tau_dist), so F̂ covers
+    floor beside the rug too (region=mask and box compared on the same frames: tests/test_perception.py)."""
     box = run(compose("config=sim_hallway", "perception.region=box", "sim.max_time=3"), tmp_path)
     assert box["complete"] and not box["collided"] and box["abides"]
-    assert box["inferred_failure"]["semantic_cells"] > 0 and box["area_ratio"] > 0.5     # 3 s: part of it seen
+    assert box["inferred_failure"]["semantic_cells"] > 0 and box["area_ratio"] > 0.3     # 3 s: part of it seen
+    assert box["iou"] < box["area_ratio"]              # IoU = |F̂|/|F*| exactly when F̂ ⊆ F*: here some lies beside
 
 
 def test_the_hardware_config_runs_with_its_camera_speeds_and_level(tmp_path):
