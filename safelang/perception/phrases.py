@@ -1,4 +1,4 @@
-"""The exact part of reading a command: normal form, numbers with units, durations, clauses, the intent cues
+"""The exact part of reading a command: normal form, numbers with units, durations, the intent cues
 and the noun phrases they govern. No model here — what rules can decide exactly (a number, a unit, a
 negation, a sentence boundary) is decided here; :mod:`safelang.perception.language` adds the sentence
 encoder where rules would have to guess (is a cue-less sentence a request at all; which constraint in force
@@ -134,23 +134,6 @@ def cut(text: str, span: tuple[int, int] | None) -> str:
     if span is None:
         return text
     return " ".join((text[:span[0]] + " " + text[span[1]:]).split())
-
-
-# --- clauses ------------------------------------------------------------------------------------------------------
-_STRONG = re.compile(r"\s*(?:[;!?]+|\.(?:\s+|$)|\s+-+\s+|,?\s+\b(?:but|however|although|whereas|instead|so|then|"
-                     r"and\s+then|and\s+also|also|plus)\b,?)\s*", re.I)
-
-
-def sentences(text: str) -> list[str]:
-    """Split at sentence marks and the conjunctions that start a new request ("but", "so", "then", ...)."""
-    return [s.strip(" ,") for s in _STRONG.split(text) if s and s.strip(" ,")]
-
-
-def commas(text: str) -> list[str]:
-    return [s.strip() for s in text.split(",") if s.strip()]
-
-
-_AND = re.compile(r"\s+(?:and|&)\s+", re.I)
 
 
 # --- cues ---------------------------------------------------------------------------------------------------------
