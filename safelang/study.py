@@ -228,8 +228,10 @@ def figures(study: str, rows: list[dict], out: Path) -> list[Path]:
             if r["seed"] != seed0 or (study == "table1" and r["region"] != "mask"):
                 continue
             xy = np.loadtxt(Path(r["run"]) / "trajectory.csv", delimiter=",", skiprows=1, usecols=(1, 2), ndmin=2)
+            planner = r.get("planner", "mppi")
             ax.plot(xy[:, 0], xy[:, 1], color=colours.get(r["method"], "black"), lw=1.8,
-                    label=f"{r['method']} ({'abides' if r['abides'] else 'violates'})")
+                    ls="--" if planner == "paper" else "-",
+                    label=f"{r['method']}, planner={planner} ({'abides' if r['abides'] else 'violates'})")
         ax.set_title(f"command at t = {key[0]:g} s" if study == "timing" else str(key[0]), fontsize=10)
         ax.legend(fontsize=7, loc="lower right")
     fig.suptitle({"table1": "Closed-loop trajectories (seed %d, mask regions)",
