@@ -105,6 +105,20 @@ SCHEMA: dict[str, Rule] = {
     "seed": integer(0), "device": Rule("device"), "scene": Rule("scene"), "commands": Rule("commands"),
     "command_t": number(0, required=False),
     "env.name": choice(ex.ENVS), "env.path": Rule("text", optional=True, required=False),
+    **{f"env.topics.{name}": Rule("text", optional=name in ("segmentation", "map"), required=False) for name in (
+        "rgb", "depth", "camera_info", "segmentation", "pose", "map", "language", "goal", "cmd_vel", "nominal",
+        "failure_set", "value_slice", "filter_state")},
+    "env.node": Rule("text", required=False), "env.pose_source": choice(("odometry", "pose_with_covariance", "tf"), required=False),
+    "env.frames.map": Rule("text", required=False), "env.frames.base": Rule("text", required=False),
+    "env.frames.camera": Rule("text", optional=True, required=False),
+    "env.base_from_camera": Rule("transform", required=False),
+    "env.map_region.origin": Rule("pair", optional=True, required=False),
+    "env.map_region.size": Rule("pair", 0, strict=True, optional=True, required=False),
+    "env.goal": Rule("pair", optional=True, required=False),
+    **{f"env.faults.{name}": positive(required=False) for name in (
+        "max_pose_age", "max_pose_jump", "max_heading_jump", "max_image_age", "command_timeout", "startup_timeout",
+        "master_check_period")},
+    "env.maps_period": positive(required=False), "env.ground_truth": Rule("flag", required=False),
     "method.name": TEXT, "method.language": FLAG, "method.filtered": FLAG, "method.planner_map": choice(ex.PLANNER_MAPS),
     "output.tensorboard": FLAG, "output.profile": FLAG, "output.progress": FLAG,
     "robot.v_min": number(), "robot.v_max": number(), "robot.w_max": number(0), "robot.d_max": number(0),
@@ -277,6 +291,7 @@ def _check(cfg, key: str, rule: Rule, value) -> None:
 
     special = {"device": lambda: _device(cfg), "scene": lambda: None if _get(cfg, "env.name") == "sequence" else _scene(cfg),
                "commands": lambda: _commands(value), "costs": lambda: _costs(value),
+               "transform": lambda: _transform(key, value),
                "dataclass": lambda: _dataclass_fields(key, value, SolverSettings if key == "brt.settings" else TrainSettings)}
     if rule.kind in special:
         special[rule.kind]()
@@ -298,6 +313,8 @@ def validate(cfg: Mapping[str, Any]) -> None:
         _check(cfg, key, rule, value)
     if _get(cfg, "env.name") == "sequence":
         _sequence(cfg)
+    if _get(cfg, "env.name") == "ros":
+        _ros(cfg)
     r = _get(cfg, "robot")
     if not r["v_min"] <= r["v_max"]:
         raise ConfigError(f"robot.v_min={r['v_min']} exceeds robot.v_max={r['v_max']}")
@@ -341,6 +358,39 @@ def _sequence(cfg) -> None:
             Path(path).expanduser() / "segmentation.txt").is_file():
         raise ConfigError(f"detector=semantic reads the simulator's segmentation, which {path} does not have; "
                           f"use detector=owlv2")
+
+
+def _transform(key: str, value) -> None:
+    import numpy as np
+
+    if value is None:
+        return
+    m = np.asarray(value, dtype=object)
+    if m.shape != (4, 4) or not all(_is_number(x) for x in m.reshape(-1)) or \
+            not np.allclose(np.asarray(value, float)[3], [0, 0, 0, 1]):
+        raise ConfigError(f"{key}: a 4×4 rigid transform (rows of 4 numbers, the last [0, 0, 0, 1]) or null (from tf)")
+
+
+def _ros(cfg) -> None:
+    from safelang.ros import RosUnavailableError, require_ros
+
+    try:
+        require_ros()
+    except RosUnavailableError as e:
+        raise ConfigError(str(e)) from None
+    e = _get(cfg, "env")
+    if not isinstance(e.get("topics"), Mapping):
+        raise ConfigError("env.name=ros: the robot's topics, frames and fault bounds come with the group: use env=ros")
+    if (e.get("map_region") or {}).get("size") is None and not e["topics"].get("map"):
+        raise ConfigError("env=ros: the solved map needs env.map_region.size=[W,H] (and .origin) or an OccupancyGrid "
+                          "topic env.topics.map=/map")
+    if _get(cfg, "sim.disturbance") != "none":
+        raise ConfigError(f"sim.disturbance={_get(cfg, 'sim.disturbance')!r}: on a robot the world disturbs; "
+                          f"use sim.disturbance=none")
+    if cfg["method"]["language"] and _get(cfg, "detector.name") == "semantic" and not (
+            e["topics"].get("segmentation") and e.get("ground_truth")):
+        raise ConfigError("detector=semantic reads a simulator's segmentation (env=ros_sim with "
+                          "`python -m safelang.ros_sim`); on a robot use detector=owlv2")
 
 
 def _filter(cfg) -> None:

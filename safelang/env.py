@@ -1,13 +1,14 @@
 """What the closed loop runs against: the :class:`Env` protocol and the data it hands over.
 
-Two environments implement it: :class:`safelang.sim.SimEnv` (MuJoCo, closed loop: actions move the robot)
-and :class:`safelang.sequence.SequenceEnv` (a recorded RGB-D sequence replayed open-loop: poses come from the
-file, actions are logged, not applied). A robot driver implements the same five calls.
+Three environments implement it: :class:`safelang.sim.SimEnv` (MuJoCo, closed loop: actions move the robot),
+:class:`safelang.sequence.SequenceEnv` (a recorded RGB-D sequence or rosbag replayed open-loop: poses come from
+the file, actions are logged, not applied) and :class:`safelang.ros.env.RosEnv` (a robot over ROS 1, on the
+wall clock). :class:`EnvBase` holds what only a live robot needs, as no-ops, for the other two.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol, Sequence, runtime_checkable
+from typing import Callable, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
@@ -62,6 +63,9 @@ class Env(Protocol):
         done: a replay has no more data (always ``False`` for a live environment).
         objects: ``(label, description)`` per segmentation index (index 0 the floor) — what the semantic
             detector picks from; empty where there is no segmentation.
+        live: ``True`` when the environment keeps the wall clock itself (a robot): :meth:`step` returns at the
+            next control tick, so the loop does not pace itself.
+        fault: why the robot is being held at standstill right now (stale or broken sensor data), else ``None``.
     """
 
     name: str
@@ -72,6 +76,9 @@ class Env(Protocol):
     t: float
     closed_loop: bool
     objects: Sequence[tuple[str, str]]
+
+    live: bool
+    fault: str | None
 
     @property
     def done(self) -> bool: ...
@@ -85,4 +92,24 @@ class Env(Protocol):
     def footprints(self) -> tuple[Sequence, Sequence] | None:
         """The exact ground-truth geometry ``(physical, semantic)``: footprints with ``distance(xy)``,
         ``label`` and ``name`` (:class:`~safelang.sim.scenes.Box`); ``None`` where the environment knows none."""
+    def take_commands(self) -> list[str]:
+        """Language commands that arrived since the last call (a robot's language topic), in order."""
+    def report(self, row: dict, failure: np.ndarray, value_slice: Callable[[], np.ndarray | None]) -> None:
+        """The loop's step ``row`` (trajectory.csv's fields), the inferred F̂ ``(W, H)`` and a call giving the
+        value's unsafe slice at the robot's heading, for an environment that publishes them."""
     def close(self) -> None: ...
+
+
+class EnvBase:
+    """Defaults of the :class:`Env` calls only a live robot implements: no wall clock of its own, never a
+    fault, no command stream, nothing published. ``faults`` lists the fault changes ``{t, fault}``."""
+
+    live = False
+    fault: str | None = None
+    faults: tuple = ()
+
+    def take_commands(self) -> list[str]:
+        return []
+
+    def report(self, row: dict, failure: np.ndarray, value_slice: Callable[[], np.ndarray | None]) -> None:
+        """Nothing to publish."""

@@ -35,7 +35,7 @@ from solvers.grid import signed_distance
 from solvers.mppi import MPPI
 
 PLANNER_MAPS = ("inferred", "slam")
-ENVS = ("sim", "sequence")
+ENVS = ("sim", "sequence", "ros")
 BACKENDS = ("grid", "neural")
 DETECTORS = ("semantic", "owlv2")
 MAPPINGS = ("floor_plan", "depth")
@@ -78,10 +78,22 @@ def robot_radius(cfg) -> float:
     return ROBOT_RADIUS if r is None else float(r)
 
 
+def perceives(cfg) -> bool:
+    """Whether the loop needs images: it detects language constraints or maps obstacles from depth."""
+    return bool(cfg["method"]["language"]) or cfg["perception"]["mapping"] == "depth"
+
+
 def make_env(cfg) -> Env:
-    """The configured :class:`~safelang.env.Env`: ``env=sim`` (MuJoCo on ``scene``) or ``env=sequence``
-    (the recording in ``env.path``)."""
+    """The configured :class:`~safelang.env.Env`: ``env=sim`` (MuJoCo on ``scene``), ``env=sequence`` (the
+    recording or rosbag in ``env.path``) or ``env=ros`` (a robot behind ROS 1 topics)."""
     r, s, e = cfg["robot"], cfg["sim"], cfg["env"]
+    if e["name"] == "ros":
+        from safelang.ros.env import RosEnv, RosSettings
+        from safelang.sim.scenes import load_scene
+
+        return RosEnv(RosSettings.of(e), dt=s["dt"], resolution=cfg["map"]["resolution"],
+                      v_bounds=(r["v_min"], r["v_max"]), w_max=r["w_max"], radius=robot_radius(cfg),
+                      images=perceives(cfg), scene=load_scene(cfg["scene"]) if e.get("ground_truth") else None)
     if e["name"] == "sequence":
         from safelang.sequence import SequenceEnv
 
@@ -270,3 +282,41 @@ def make_filter(cfg, backend: ValueBackend) -> SafetyFilter:
     return SafetyFilter(backend, backend.dynamics, level=f["level"], mode=f["mode"], dt=cfg["sim"]["dt"],
                         margin_error=margin_error(cfg), candidates=int(f.get("candidates", 11)),
                         substeps=int(f.get("substeps", 8)), reserve=float(f.get("reserve", 0.02)))
+
+
+@dataclass
+class Parts:
+    """Everything one episode runs, assembled from a config by :func:`assemble`: the environment and the
+    method, the constraint predictor, the nominal planner, the value backend (``None`` when nothing needs a
+    value) and the filter (``None`` for unfiltered methods), and the two asynchronous workers."""
+
+    env: Env
+    method: Method
+    predictor: ConstraintPredictor
+    planner: MPPI
+    backend: ValueBackend | None
+    filter: SafetyFilter | None
+    detector_worker: "Worker"
+    brt_worker: "Worker"
+
+    @property
+    def realtime(self) -> bool:
+        """The workers run beside the loop on the wall clock (``latency.clock=realtime`` or a live robot)."""
+        return self.brt_worker.clock == "realtime"
+
+
+def assemble(cfg, env: Env | None = None) -> Parts:
+    """The parts of an episode of ``cfg``; ``env`` replaces the configured environment. The simulator, a
+    replay and a robot differ only in the :class:`~safelang.env.Env` they plug in; a live one (a robot) runs the
+    workers on the wall clock whatever ``latency.clock`` says."""
+    from safelang.runtime.workers import Worker
+
+    env = make_env(cfg) if env is None else env
+    m = method(cfg)
+    backend = make_backend(cfg, env.spec) if m.filtered or cfg["sim"]["disturbance"] == "adversarial" else None
+    lat = cfg["latency"]
+    clock = "realtime" if env.live else lat["clock"]
+    return Parts(env=env, method=m, predictor=make_predictor(cfg, env, m), planner=make_planner(cfg), backend=backend,
+                 filter=make_filter(cfg, backend) if m.filtered else None,
+                 detector_worker=Worker("detector", clock, lat["detector"], lat.get("timeout")),
+                 brt_worker=Worker("brt", clock, lat["brt"], lat.get("timeout")))

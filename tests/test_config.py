@@ -125,8 +125,8 @@ def test_every_registered_choice_is_accepted_and_anything_else_named_in_the_erro
             cfg = compose("config=sim_hallway")
             section, name = key.split(".")
             cfg[section][name] = value
-            if key == "env.name" and value == "sequence":
-                continue                                   # needs a recording (tests/test_sequence.py)
+            if key == "env.name" and value in ("sequence", "ros"):
+                continue                 # needs a recording (tests/test_sequence.py), a ROS master (tests/test_ros.py)
             if key == "sim.disturbance" and value == "adversarial":
                 pass
             validate(cfg)

@@ -46,43 +46,39 @@ class Episode:
     def __init__(self, cfg, out_dir: str | Path, env: Env | None = None) -> None:
         self._created = time.perf_counter()
         self.cfg, self.out = cfg, Path(out_dir)
-        self.method = ex.method(cfg)
         self.setup_s: float | None = None        # building the episode and its first value [s]
         self.timing = dict.fromkeys(TIMED, 0.0)  # loop wall time per phase [s]
         self.wall_s: float | None = None         # the episode loop alone [s]
-        self.env = ex.make_env(cfg) if env is None else env
+        parts = ex.assemble(cfg, env)
+        self.env, self.method, self.predictor, self.planner = parts.env, parts.method, parts.predictor, parts.planner
+        self.backend, self.filter = parts.backend, parts.filter
+        self.detector_worker, self.brt_worker = parts.detector_worker, parts.brt_worker
+        self.realtime = parts.realtime
         self.spec = self.env.spec
         self.truth = self.env.ground_truth()
         self.radius = ex.robot_radius(cfg)
         footprints = self.env.footprints()
         self.truth_check = None if footprints is None else GroundTruthCheck(*footprints, self.radius)
-        self.predictor = ex.make_predictor(cfg, self.env, self.method)
         self.failure = self.predictor.failure.copy()                       # the latest *completed* F̂
         # the nominal planner avoids the inferred failure set or the mapped obstacles only (method.planner_map);
-        # planner_map=slam gives safe_lang a language-blind planner, so the filter alone adds the constraints
-        self.planner = ex.make_planner(cfg)
-        self.backend = ex.make_backend(cfg, self.spec) if self.method.filtered or cfg["sim"]["disturbance"] == "adversarial" else None
-        self.filter = ex.make_filter(cfg, self.backend) if self.method.filtered else None
-        # a filtered planner that plans in the filter's own failure set also knows the published value: it
+        # planner_map=slam gives safe_lang a language-blind planner, so the filter alone adds the constraints.
+        # A filtered planner that plans in the filter's own failure set also knows the published value: it
         # plans around the cells the value rules out in most headings and prices rollouts that dip below the
         # filter's level (the ``value`` cost term), so it does not aim for gaps the filter will not let it through
         self._value_aware = bool(cfg["planner"].get("avoid_value_unsafe", True)) and self.method.filtered and (
             self.method.planner_map == "inferred" or not self.method.language)
         self._safe_headings: np.ndarray | None = None       # (W, H) share of certified headings, published value
         self._physical = self.predictor.physical_source.occupied
+        self._goal = tuple(self.env.goal)
         self.plan_context = self._plan_context(self._physical)
         self.goal_reachable, self.reachability = True, []     # the latest verdict and its changes
         self.waiting_at: tuple[float, float] | None = None     # where the planner waits while no path reaches the goal
-        lat = cfg["latency"]
-        timeout = lat.get("timeout")
-        self.detector_worker = Worker("detector", lat["clock"], lat["detector"], timeout)
-        self.brt_worker = Worker("brt", lat["clock"], lat["brt"], timeout)
         if self.filter is not None:
             log.info("filter: %s mode, level %.3f m (sound minimum %.3f m at dt=%g s; contact threshold %.3f m)",
                      self.filter.mode, self.filter.level, self.filter.minimum_level, cfg["sim"]["dt"],
                      self.filter.threshold)
         # the predictor needs images when it detects language constraints or maps obstacles from depth
-        self.perceives = self.method.language or cfg["perception"]["mapping"] == "depth"
+        self.perceives = ex.perceives(cfg)
         self.commands = sorted(((float(c["t"]), c["text"]) for c in cfg.get("commands") or []), key=lambda c: c[0])
         self.brt_pending = False
         self.log = {"brt_update_s": [], "detector_s": [], "errors": [], "value_updates": []}
@@ -91,7 +87,6 @@ class Episode:
         self._value_version = 0
         self._brt_version = 0                   # the version the update in flight computes
         self.max_staleness = 0.0
-        self.realtime = lat["clock"] == "realtime"
         self._typed: list[str] = []             # commands typed on stdin (realtime mode)
         self.command_stream = sys.stdin         # where realtime mode reads commands, a line each
 
@@ -116,7 +111,7 @@ class Episode:
         the published value rules out in every heading (no pose there is one the filter certifies, so no safe
         path runs through them). With value-blocked cells (most headings) the planner gets F̂ ∪ blocked —
         unless that leaves it no path from the robot's position, where it falls back to the reach context."""
-        self._physical = physical
+        self._physical, self._goal = physical, tuple(self.env.goal)
         occupied = self.failure if self.method.planner_map == "inferred" else physical
         shares = self._safe_headings
         closed = None if shares is None else shares == 0
@@ -300,12 +295,18 @@ class Episode:
                     if env.done:                  # a replay ran out of data
                         break
                     t = env.t
-                    if self.realtime:             # hold the control period in wall-clock time
+                    if t >= sim["max_time"] - 1e-9:     # a live robot skips the ticks the loop overran
+                        break
+                    if self.realtime and not env.live:  # hold the control period in wall-clock time
                         time.sleep(max(0.0, wall_start + t - time.perf_counter()))
-                        while self._typed:
-                            text = self._typed.pop(0)
-                            self.commands.append((t, text))        # logged in results.json
-                            self.predictor.command(text, t)
+                    arrived = [self._typed.pop(0) for _ in range(len(self._typed))] + env.take_commands()
+                    for text in arrived:
+                        self.commands.append((t, text))            # logged in results.json
+                        self.predictor.command(text, t)
+                    if tuple(env.goal) != self._goal:   # a new goal (a robot's goal topic): re-plan
+                        log.info("t=%.1f s: new goal (%.2f, %.2f)", t, *env.goal)
+                        self.plan_context = self._plan_context(self._physical)
+                        self._check_reachable(t)
                     while pending and pending[0][0] <= t + 1e-9:
                         self.predictor.command(pending.popleft()[1], t)
                     self._poll_workers(t, step, writer)
@@ -328,13 +329,14 @@ class Episode:
                            "v_nom": float(a_nom[0]), "w_nom": float(a_nom[1]), "v": float(action[0]),
                            "w": float(action[1]), "V": value, "filter_active": active,
                            "plan_time_s": end - start, "filter_time_s": end - filter_start,
-                           "speed": float(action[0]), "value_staleness_s": self.staleness(t)}
+                           "speed": float(action[0]), "value_staleness_s": self.staleness(t), "fault": env.fault}
                     row["in_collision"], row["in_semantic"], row["depth_m"] = (None, None, None) \
                         if self.truth_check is None else \
                         self.truth_check.check(env.pose, t, self.predictor.language.constraints)
                     self.max_staleness = max(self.max_staleness, row["value_staleness_s"])
                     rows.append(row)
                     writer.step(step, row)
+                    env.report(row, self.failure, lambda: self._brt_slice(float(env.pose[2])))
                     with self._timed("physics"):
                         obs = env.step(action.numpy())
                     if bar is not None:
@@ -407,7 +409,7 @@ class Episode:
                     "timing_s": self._timing_split(),
                     "goal_reachable": self.goal_reachable, "goal_reachability_changes": self.reachability,
                     "waiting_at": None if self.waiting_at is None else list(self.waiting_at),
-                    "errors": self.log["errors"]})
+                    "faults": list(self.env.faults), "errors": self.log["errors"]})
         return out
 
     def _plot(self, rows, results: dict) -> None:

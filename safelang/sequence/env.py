@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import yaml
 
-from safelang.env import GroundTruth, Observation
+from safelang.env import EnvBase, GroundTruth, Observation
 from safelang.maps import rasterize
 from safelang.sequence.tum import (TUM_DEPTH_SCALE, associate, map_spec, matrix_from_pose, read_floor_plan,
                                    read_list)
@@ -23,7 +23,7 @@ def base_pose(world_from_camera: np.ndarray, base_from_camera: np.ndarray) -> np
     return np.array([world_from_base[0, 3], world_from_base[1, 3], math.atan2(world_from_base[1, 0], world_from_base[0, 0])])
 
 
-class SequenceEnv:
+class SequenceEnv(EnvBase):
     """Replays the sequence in ``path`` at the control period ``dt`` [s]: time starts at the first pose's
     stamp; :meth:`step` advances ``dt`` and interpolates the base pose; :meth:`render` returns the latest
     frame at or before the current time. ``radius`` [m] is the robot's disc for the exact contact test

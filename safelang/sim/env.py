@@ -9,7 +9,7 @@ from typing import Callable
 import numpy as np
 import torch
 
-from safelang.env import GroundTruth, Observation
+from safelang.env import EnvBase, GroundTruth, Observation
 from safelang.maps import MapSpec, rasterize
 from safelang.sim.mjcf import scene_mjcf
 from safelang.sim.robot import CAMERA_NAME, JOINTS, ROBOT_RADIUS, CameraSpec, camera_spec, world_from_camera
@@ -32,7 +32,7 @@ def unicycle_step(pose: np.ndarray, v: float, w: float, d: np.ndarray, dt: float
     return np.array([x + d[0] * dt, y + d[1] * dt, th])
 
 
-class SimEnv:
+class SimEnv(EnvBase):
     """A scene rendered by MuJoCo around a kinematically driven LoCoBot-like base (an :class:`~safelang.env.Env`).
 
     Args:
