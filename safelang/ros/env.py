@@ -115,6 +115,7 @@ class RosEnv(EnvBase):
         self.faults: list[dict] = []
         self._last_sent = -math.inf                          # wall time of the loop's last action
         self._master_lost = False
+        self._silent = False                                 # the watchdog is standing in for the loop
         self._closed = False
         self._t0: float | None = None
         self._tick = 0
@@ -349,8 +350,16 @@ class RosEnv(EnvBase):
                     if not self._master_lost:
                         log.error("env=ros: the ROS master stopped answering")
                     self._master_lost = True
-            if now - self._last_sent > b("command_timeout"):
+            silent = now - self._last_sent
+            if silent > b("command_timeout"):
                 self._send(self.stop_action)
+                if self._t0 is not None and not self._silent:       # the loop stalled (not start-up)
+                    self._silent = True
+                    log.warning("env=ros: no action from the loop for %.2f s; the watchdog sends the stop", silent)
+                    self.faults.append({"t": round(self.t, 3), "fault": f"loop silent for > {b('command_timeout'):g} s: "
+                                                                         f"watchdog stop"})
+            else:
+                self._silent = False
             if self.settings.pose_source == "tf":
                 self._poll_tf()
             time.sleep(self.dt / 2)

@@ -279,8 +279,8 @@ class Episode:
         perceive_every = max(1, int(round(cfg["perception"]["period"] / sim["dt"])))
         pending = deque(self.commands)           # configured commands not yet given
         try:
+            self.initial_value()                  # before the clock starts (a robot's is the wall clock)
             obs = env.reset(cfg["seed"])
-            self.initial_value()
             self._check_reachable(env.t)
             if sim["disturbance"] == "adversarial" and self.backend is not None:     # the value's worst case (sim)
                 env.disturbance = lambda pose: self.backend.worst_disturbance(

@@ -1,0 +1,190 @@
+"""env=ros against a real ROS 1 master: the node drives the simulator behind ROS (``python -m safelang.ros_sim``)
+to the goal around a constraint said on the language topic, holds the robot when its data goes bad, and leaves
+a stop as the last command when interrupted or when the master dies. Every participant is its own process, as
+on a robot; the robot side logs each ``cmd_vel`` it receives (``--command-log``).
+
+Skipped where ROS 1 is not installed, except under ``SAFELANG_REQUIRE_ROS=1`` (CI), where that fails."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from safelang.ros import ros_available
+
+REQUIRED = os.environ.get("SAFELANG_REQUIRE_ROS") == "1"
+if REQUIRED and not ros_available():
+    raise RuntimeError("SAFELANG_REQUIRE_ROS=1 but ROS 1 does not import (apt-get install python3-rospy ...)")
+pytestmark = pytest.mark.skipif(not ros_available(), reason="ROS 1 not installed (apt-get install python3-rospy ...)")
+
+ROOT = Path(__file__).resolve().parents[1]
+COMMAND = "Avoid the area surrounded by caution tape"
+NODE = ["config=hardware", "env=ros_sim", "commands=[]", "output.progress=false", "output.tensorboard=false"]
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class RosWorld:
+    """A master on a free port, and the processes started against it (stopped at :meth:`close`)."""
+
+    def __init__(self, tmp: Path) -> None:
+        import rosgraph
+
+        self.tmp, self.uri = tmp, f"http://127.0.0.1:{_free_port()}"
+        self.env = {**os.environ, "ROS_MASTER_URI": self.uri, "ROS_HOSTNAME": "127.0.0.1", "MUJOCO_GL": "egl",
+                    "ROS_LOG_DIR": str(tmp / "ros_log"), "PYTHONUNBUFFERED": "1"}
+        self.procs: list[subprocess.Popen] = []
+        self.master = self.start("rosmaster", "--core", "-p", self.uri.rsplit(":", 1)[1], python=False)
+        deadline = time.monotonic() + 20
+        while not rosgraph.Master("/test", master_uri=self.uri).is_online():
+            assert time.monotonic() < deadline, "rosmaster did not come up"
+            time.sleep(0.1)
+
+    def start(self, *args: str, python: bool = True, name: str | None = None) -> subprocess.Popen:
+        cmd = [sys.executable, "-m", *args] if python else list(args)
+        out = open(self.tmp / f"{name or args[0].replace('.', '_')}.log", "w")
+        proc = subprocess.Popen(cmd, cwd=ROOT, env=self.env, stdout=out, stderr=subprocess.STDOUT)
+        self.procs.append(proc)
+        return proc
+
+    def robot(self, *extra: str) -> Path:
+        """The simulator behind ROS; returns its command log."""
+        log = self.tmp / "commands.log"
+        self.start("safelang.ros_sim", "config=hardware", "--command-log", str(log), *extra)
+        return log
+
+    def node(self, out: Path, *extra: str) -> subprocess.Popen:
+        return self.start("safelang.run", *NODE, f"hydra.run.dir={out}", *extra, name="node")
+
+    def say(self, text: str) -> None:
+        subprocess.run([sys.executable, "-m", "safelang.ros.say", text], cwd=ROOT, env=self.env, check=True,
+                       timeout=60, capture_output=True)
+
+    def close(self) -> None:
+        for p in reversed(self.procs):
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        for p in reversed(self.procs):
+            try:
+                p.wait(10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+
+@pytest.fixture
+def world(tmp_path):
+    w = RosWorld(tmp_path)
+    yield w
+    w.close()
+
+
+def commands(log: Path) -> np.ndarray:
+    """``(N, 3)``: wall time, v, ω of each cmd_vel the robot received."""
+    rows = [line.split() for line in log.read_text().splitlines() if line and not line.startswith("#")] \
+        if log.is_file() else []
+    return np.array(rows, dtype=float).reshape(-1, 3)
+
+
+def fault_windows(log: Path) -> dict[str, tuple[float, float]]:
+    """Injected fault → (start, end) wall time, from the robot's log."""
+    marks: dict[str, list[float]] = {}
+    for line in log.read_text().splitlines():
+        if line.startswith("# "):
+            _, stamp, _, name = line.split()
+            marks.setdefault(name, []).append(float(stamp))
+    return {k: (v[0], v[1]) for k, v in marks.items() if len(v) == 2}
+
+
+def wait_moving(log: Path, proc: subprocess.Popen, timeout: float = 120) -> float:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        c = commands(log)
+        moving = c[np.abs(c[:, 1:]).max(1) > 1e-6] if len(c) else c
+        if len(moving):
+            return float(moving[0, 0])
+        assert proc.poll() is None, f"the node exited ({proc.returncode}) before driving"
+        time.sleep(0.2)
+    raise AssertionError("the node never sent a moving command")
+
+
+def test_the_node_drives_the_robot_behind_ros_to_the_goal_around_a_spoken_constraint(world, tmp_path):
+    from safelang.config import compose
+    from safelang.run import run
+
+    log = world.robot()
+    node = world.node(tmp_path / "node")
+    wait_moving(log, node)
+    world.say(COMMAND)                           # after start-up, on the language topic
+    assert node.wait(150) == 0, (tmp_path / "node.log").read_text()[-3000:]
+    r = json.loads((tmp_path / "node" / "results.json").read_text())
+    assert r["env"] == "ros" and r["actions_applied"] and r["complete"]
+    assert r["reached_goal"] and r["abides"] and not r["collided"]
+    assert [c["text"] for c in r["commands"]] == [COMMAND] and r["commands"][0]["t"] > 0
+    assert r["constraints"] and r["value_updates"] and r["iou"] > 0.3
+    for name in ("trajectory.csv", "plot.png", "failure_set.npy"):
+        assert (tmp_path / "node" / name).is_file()
+    sim = run(compose("config=hardware", "sim.max_time=0.5", "output.tensorboard=false"), tmp_path / "sim")
+    assert set(r) == set(sim), set(r) ^ set(sim)
+    last = commands(log)[-1]
+    assert last[1] == 0 and last[2] == 0                  # the robot was left standing
+
+
+def test_bad_or_stale_data_stops_the_robot_until_it_is_fresh_again_and_a_dead_master_ends_the_run(world, tmp_path):
+    schedule = [{"at": 1.0, "fault": "pose_silence", "for": 1.5}, {"at": 4.5, "fault": "pose_nan", "for": 1.0},
+                {"at": 7.5, "fault": "image_silence", "for": 2.5}, {"at": 12.0, "fault": "bad_depth", "for": 1.0},
+                {"at": 15.0, "fault": "pose_jump", "for": 1.0}]
+    (tmp_path / "faults.yaml").write_text(yaml.safe_dump(schedule))
+    log = world.robot("--faults", str(tmp_path / "faults.yaml"))
+    node = world.node(tmp_path / "node", "robot.v_max=0.3", "sim.max_time=120")      # perceives: images matter
+    start = wait_moving(log, node)
+    deadline = time.monotonic() + 60
+    while "pose_jump" not in fault_windows(log) or time.time() < fault_windows(log)["pose_jump"][1] + 1.5:
+        assert time.monotonic() < deadline and node.poll() is None
+        time.sleep(0.2)
+    world.master.send_signal(signal.SIGINT)               # the master dies
+    assert node.wait(30) != 0                             # the run ends, failed, with its results on disk
+    r = json.loads((tmp_path / "node" / "results.json").read_text())
+    assert "master" in r["status"] and r["steps"] > 50
+    c, windows = commands(log), fault_windows(log)
+    assert c[-1, 1] == 0 and c[-1, 2] == 0                # the last command is a stop
+    reasons = [f["fault"] for f in r["faults"] if f["fault"]]
+    expected = {"pose_silence": "no pose for", "pose_nan": "pose message rejected", "image_silence": "no rgb image",
+                "bad_depth": "depth message rejected", "pose_jump": "pose jumped"}
+    for name, (a, b) in windows.items():
+        assert any(expected[name] in why for why in reasons), (name, reasons)
+        # only stops from a detection delay (max_pose_age / max_image_age) after the fault starts to its end;
+        # a jump holds the robot until the new pose has been steady for max_pose_age (0.5 s)
+        window = {"pose_silence": (a + 0.8, b), "image_silence": (a + 1.3, b), "pose_jump": (a + 0.15, a + 0.45)}
+        lo, hi = window.get(name, (a + 0.3, b))
+        held = c[(c[:, 0] > lo) & (c[:, 0] < hi)]
+        assert len(held) and np.all(held[:, 1] == 0), (name, held[:, 1].max() if len(held) else None)
+        after = c[(c[:, 0] > b + 0.8) & (c[:, 0] < b + 1.4)]
+        assert len(after) and np.abs(after[:, 1]).max() > 0, name          # it resumes
+    assert start < min(a for a, _ in windows.values())
+
+
+def test_ctrl_c_leaves_a_stop_and_the_results(world, tmp_path):
+    log = world.robot()
+    node = world.node(tmp_path / "node", "method=safe_slam")
+    wait_moving(log, node)
+    time.sleep(1.0)
+    node.send_signal(signal.SIGINT)
+    node.wait(30)
+    time.sleep(0.5)
+    r = json.loads((tmp_path / "node" / "results.json").read_text())
+    assert r["status"] == "interrupted" and r["steps"] > 5
+    c = commands(log)
+    assert np.abs(c[:, 1]).max() > 0 and c[-1, 1] == 0 and c[-1, 2] == 0
