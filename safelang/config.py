@@ -347,15 +347,19 @@ def _brt(cfg) -> None:
 def _sequence(cfg) -> None:
     from pathlib import Path
 
+    from safelang.sequence.bags import is_bag
+
     path = _get(cfg, "env").get("path")
-    if not isinstance(path, str) or not (Path(path).expanduser() / "sequence.yaml").is_file():
-        raise ConfigError(f"env.path={path!r}: not a recorded sequence (a folder with sequence.yaml; write one with "
-                          f"`python -m safelang.record config=NAME --out DIR`)")
+    bag = isinstance(path, str) and is_bag(path)
+    if not isinstance(path, str) or not (bag or (Path(path).expanduser() / "sequence.yaml").is_file()):
+        raise ConfigError(f"env.path={path!r}: not a recorded sequence (a TUM folder with sequence.yaml, a ROS 1 .bag "
+                          f"or a ROS 2 bag folder; write one with `python -m safelang.record config=NAME --out PATH`)")
     if _get(cfg, "sim.disturbance") != "none":
         raise ConfigError(f"sim.disturbance={_get(cfg, 'sim.disturbance')!r}: a recorded sequence replays its poses; "
                           f"use sim.disturbance=none")
     if cfg["method"]["language"] and _get(cfg, "detector.name") == "semantic" and not (
-            Path(path).expanduser() / "segmentation.txt").is_file():
+            _get(cfg, "env").get("topics", {}).get("segmentation") if bag else
+            (Path(path).expanduser() / "segmentation.txt").is_file()):
         raise ConfigError(f"detector=semantic reads the simulator's segmentation, which {path} does not have; "
                           f"use detector=owlv2")
 

@@ -96,8 +96,10 @@ def make_env(cfg) -> Env:
                       images=perceives(cfg), scene=load_scene(cfg["scene"]) if e.get("ground_truth") else None)
     if e["name"] == "sequence":
         from safelang.sequence import SequenceEnv
+        from safelang.sequence.bags import is_bag, sequence_from_bag
 
-        return SequenceEnv(e["path"], dt=s["dt"], radius=robot_radius(cfg), resolution=cfg["map"]["resolution"])
+        path = sequence_from_bag(e["path"], e, cfg["map"]["resolution"]) if is_bag(e["path"]) else e["path"]
+        return SequenceEnv(path, dt=s["dt"], radius=robot_radius(cfg), resolution=cfg["map"]["resolution"])
     from safelang.sim import SimEnv
 
     return SimEnv(cfg["scene"], camera=s["camera"], dt=s["dt"], v_min=r["v_min"], v_max=r["v_max"],

@@ -33,7 +33,7 @@ class MapSpec:
     @staticmethod
     def covering(lo: Sequence[float], hi: Sequence[float], resolution: float) -> "MapSpec":
         """The map of ``resolution`` cells whose cells exactly tile ``[lo, hi]`` (rounded up to whole cells)."""
-        shape = tuple(int(math.ceil((h - l) / resolution - 1e-9)) for l, h in zip(lo, hi))
+        shape = tuple(int(math.ceil((h - l) / resolution - 1e-6)) for l, h in zip(lo, hi))   # 1e-6: w·res round-off
         return MapSpec((float(lo[0]), float(lo[1])), float(resolution), shape)
 
     @property

@@ -1,12 +1,14 @@
-"""Record an RGB-D sequence from the simulator in the TUM layout (:mod:`safelang.sequence.tum`):
+"""Record an RGB-D sequence from the simulator, as a TUM folder (:mod:`safelang.sequence.tum`) or a rosbag
+(:mod:`safelang.sequence.bags`):
 
-    python -m safelang.record config=NAME --out DIR [--period S] [key=value ...]
+    python -m safelang.record config=NAME --out PATH [--format tum|rosbag1|rosbag2] [--period S] [key=value ...]
 
 drives the configured episode (method, commands, seed) closed-loop and writes a frame — colour, depth,
 segmentation, the camera pose — every ``--period`` seconds of simulated time (default: every control step),
-with ``sequence.yaml`` holding the intrinsics, the camera mount, the map, the floor plan, the goal and the
-ground-truth footprints. ``DIR/run/`` holds the recording episode's own outputs. Replay it with
-``python -m safelang.run env=sequence env.path=DIR``.
+with the intrinsics, the camera mount, the map, the floor plan, the goal and the ground-truth footprints
+(``sequence.yaml``; in a bag, on the topics of ``env=ros`` and ``/safelang/sequence``). ``PATH`` is a folder
+(``tum``, ``rosbag2``) or a ``.bag`` file (``rosbag1``); the recording episode's own outputs go to
+``PATH/run/`` (tum) or ``PATH.run/`` (a bag). Replay it with ``python -m safelang.run env=sequence env.path=PATH``.
 """
 from __future__ import annotations
 
@@ -77,7 +79,9 @@ class Recorder:
 
 def main(argv: list[str] | None = None) -> Path:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, required=True, help="the sequence folder to write")
+    ap.add_argument("--out", type=Path, required=True, help="the sequence folder (tum, rosbag2) or .bag file (rosbag1)")
+    ap.add_argument("--format", choices=("tum", "rosbag1", "rosbag2"), default="tum")
+    ap.add_argument("--storage", choices=("sqlite3", "mcap"), default="sqlite3", help="rosbag2's storage")
     ap.add_argument("--period", type=float, default=None, help="s of simulated time between frames (default: sim.dt)")
     args, overrides = ap.parse_known_args(argv)
     from safelang import experiments as ex
@@ -89,9 +93,13 @@ def main(argv: list[str] | None = None) -> Path:
         validate(cfg)
         if cfg["env"]["name"] != "sim":
             raise ConfigError("env: only the simulator (env=sim) records sequences")
-        problem = unwritable(args.out)
+        problem = unwritable(args.out.parent if args.format == "rosbag1" else args.out)
         if problem:
             raise ConfigError(problem)
+        if args.format != "tum" and args.out.exists():
+            raise ConfigError(f"--out {args.out}: exists; a bag is written new")
+        if args.format == "rosbag1" and args.out.suffix != ".bag":
+            raise ConfigError(f"--out {args.out}: a ROS 1 bag is a .bag file")
         period = cfg["sim"]["dt"] if args.period is None else args.period
         if not period > 0:
             raise ConfigError(f"--period={period}: must be > 0 s")
@@ -99,8 +107,15 @@ def main(argv: list[str] | None = None) -> Path:
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2) from None
     env = ex.make_env(cfg)
-    writer = SequenceWriter(args.out, sequence_meta(env, cfg), floor_plan=env.floor_plan())
-    results = run(cfg, args.out / "run", env=Recorder(env, writer, period))
+    meta = sequence_meta(env, cfg)
+    if args.format == "tum":
+        writer = SequenceWriter(args.out, meta, floor_plan=env.floor_plan())
+    else:
+        from safelang.sequence.bags import BagWriter
+
+        writer = BagWriter(args.out, args.format, meta, floor_plan=env.floor_plan(), storage=args.storage)
+    run_dir = args.out / "run" if args.format == "tum" else Path(f"{args.out}.run")
+    results = run(cfg, run_dir, env=Recorder(env, writer, period))
     print(f"recorded {writer.frames} frames of {results['scene']} ({results['steps']} steps, "
           f"reached_goal={results['reached_goal']}) -> {args.out}")
     return args.out

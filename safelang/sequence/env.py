@@ -26,8 +26,9 @@ def base_pose(world_from_camera: np.ndarray, base_from_camera: np.ndarray) -> np
 class SequenceEnv(EnvBase):
     """Replays the sequence in ``path`` at the control period ``dt`` [s]: time starts at the first pose's
     stamp; :meth:`step` advances ``dt`` and interpolates the base pose; :meth:`render` returns the latest
-    frame at or before the current time. ``radius`` [m] is the robot's disc for the exact contact test
-    against the ground-truth footprints (when the sequence has them)."""
+    frame at or before the current time; the language commands recorded with it (``sequence.yaml``
+    ``commands``: a rosbag's language topic) are given at their times. ``radius`` [m] is the robot's disc for
+    the exact contact test against the ground-truth footprints (when the sequence has them)."""
 
     closed_loop = False
 
@@ -56,6 +57,7 @@ class SequenceEnv(EnvBase):
             raise ValueError(f"{meta_file}: base_from_camera must be a 4×4 transform")
         self._load_lists()
         self.objects = [tuple(o) for o in self.meta.get("objects") or []]
+        self._recorded_commands = sorted((float(c["t"]), str(c["text"])) for c in self.meta.get("commands") or [])
         self.goal = tuple(float(v) for v in self.meta.get("goal", self._poses[-1, :2]))
         truth = self.meta.get("ground_truth")
         self._footprints = None if truth is None else tuple(
@@ -93,6 +95,7 @@ class SequenceEnv(EnvBase):
 
     def reset(self, seed: int | None = 0) -> Observation:
         self.t = 0.0
+        self._next_command = 0
         self.pose = self._pose_at(self.t0)
         return self._observation(None)
 
@@ -101,6 +104,15 @@ class SequenceEnv(EnvBase):
         self.t += self.dt
         self.pose = self._pose_at(self.t0 + self.t)
         return self._observation(None)
+
+    def take_commands(self) -> list[str]:
+        """The recorded commands due by the current time."""
+        due = []
+        while self._next_command < len(self._recorded_commands) and \
+                self._recorded_commands[self._next_command][0] <= self.t + 1e-9:
+            due.append(self._recorded_commands[self._next_command][1])
+            self._next_command += 1
+        return due
 
     def render(self) -> Observation:
         """The latest frame at or before the current time, with the camera pose recorded nearest to it."""
