@@ -142,6 +142,7 @@ SCHEMA: dict[str, Rule] = {
     "planner.control_cost": number(0), "planner.noise_sigma": Rule("pair", 0, strict=True),
     "planner.noise_mu": Rule("pair", optional=True), "planner.smoothing": Rule("numbers", optional=True),
     "planner.cost": Rule("costs"), "planner.avoid_value_unsafe": FLAG,
+    "planner.heading_cells": integer(0, required=False),
     "brt.backend": choice(ex.BACKENDS), "brt.theta_cells": integer(1),
     "brt.checkpoint": Rule("text", optional=True, required=False),
     "brt.cache": Rule("text", optional=True, required=False),
@@ -320,6 +321,9 @@ def validate(cfg: Mapping[str, Any]) -> None:
         raise ConfigError(f"robot.v_min={r['v_min']} exceeds robot.v_max={r['v_max']}")
     if _lookup(cfg, "language.reader") == "llm" and _lookup(cfg, "language.model") in (None, "", _MISSING):
         raise ConfigError("language.reader=llm needs language.model=FOLDER|HUB_ID (a local instruction-tuned causal LM)")
+    headings = _lookup(cfg, "planner.heading_cells")
+    if headings not in (_MISSING, None, 0) and headings < 4:
+        raise ConfigError(f"planner.heading_cells={headings}: 0 (no heading-aware cost-to-go) or at least 4 headings")
     _brt(cfg)
     _filter(cfg)
 

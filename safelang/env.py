@@ -107,6 +107,7 @@ class EnvBase:
     live = False
     fault: str | None = None
     faults: tuple = ()
+    started_unix: float | None = None       # a live environment's wall clock at t = 0 (Unix time [s])
 
     def take_commands(self) -> list[str]:
         return []

@@ -211,6 +211,34 @@ def plan_context(goal, occupied: np.ndarray, spec: MapSpec, radius: float,
                        origin=spec.origin, resolution=spec.resolution)
 
 
+def heading_plan(cfg, values: torch.Tensor | None, grid, level: float, goal) -> "HeadingCostMap | None":
+    """The planner's cost-to-go over (x, y, θ) through the states ``values`` certifies (``V > level``) to the
+    goal region (``sim.goal_tolerance`` around ``goal``), on ``planner.heading_cells`` headings (values
+    interpolated between the value grid's slices; 0: none, the planner keeps the 2D cost-to-go)."""
+    from solvers.grid import Grid
+    from solvers.heading_geodesic import HeadingCostMap, heading_cost_to_go
+
+    n = int(cfg["planner"].get("heading_cells", 0) or 0)
+    if values is None or n == 0:
+        return None
+    r = cfg["robot"]
+    theta = grid.lo[2] + torch.arange(n, dtype=torch.float64) * (2 * np.pi / n)
+    position = (theta - grid.lo[2]) / grid.spacing[2]
+    k0 = torch.floor(position).long()
+    a = (position - k0).to(values.dtype)
+    slices = values.shape[2]
+    v = torch.nan_to_num(values, nan=-torch.inf)
+    coarse = (1 - a) * v[..., k0 % slices] + a * v[..., (k0 + 1) % slices]        # (W, H, n)
+    xy = torch.as_tensor(np.stack(np.meshgrid(*[grid.lo[d] + grid.spacing[d] * np.arange(grid.shape[d]) for d in (0, 1)],
+                                              indexing="ij"), -1))
+    near = torch.hypot(xy[..., 0] - float(goal[0]), xy[..., 1] - float(goal[1])) <= max(cfg["sim"]["goal_tolerance"],
+                                                                                        grid.spacing[0])
+    cost = heading_cost_to_go(coarse.cpu() > level, near, (grid.spacing[0], grid.spacing[1], 2 * np.pi / n),
+                              grid.lo[2], r["v_min"], r["v_max"], r["w_max"])
+    plan_grid = Grid(grid.lo, (grid.hi[0], grid.hi[1], grid.lo[2] + 2 * np.pi), (grid.shape[0], grid.shape[1], n))
+    return HeadingCostMap(cost, plan_grid, goal)
+
+
 BLOCKED_BELOW = 0.5
 """A cell with fewer than this fraction of safe headings is blocked for the planner (:func:`value_blocked`)."""
 

@@ -48,7 +48,7 @@ class RunWriter:
         self._csv.writerow([row[c] if not isinstance(row[c], bool) else int(row[c]) for c in TRAJECTORY_COLUMNS])
         self._csv_file.flush()
         if self.tb is not None:
-            for key in ("plan_time_s", "filter_time_s", "V", "speed", "value_staleness_s"):
+            for key in ("plan_time_s", "filter_time_s", "step_compute_s", "V", "speed", "value_staleness_s"):
                 value = row.get(key)
                 if value is not None and math.isfinite(value):
                     self.tb.add_scalar(f"step/{key}", value, step)

@@ -11,11 +11,14 @@ from __future__ import annotations
 
 import inspect
 from dataclasses import dataclass
-from typing import Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Callable, Mapping, Sequence
 
 import numpy as np
 import torch
 from torch import Tensor
+
+if TYPE_CHECKING:
+    from solvers.heading_geodesic import HeadingCostMap
 
 Cost = Callable[..., Tensor]
 
@@ -26,7 +29,9 @@ class PlanContext:
     map ``occupancy`` ``(W, H)`` in [0, 1] and the ``cost_to_go`` ``(W, H)`` [m] to the goal through free
     cells (:func:`solvers.geodesic.cost_to_go`, ``inf`` where no path exists) — both in state order, cell ``(0, 0)``'s corner at ``origin`` [m], ``resolution`` [m/cell]; ``None`` leaves a
     term's own. ``value`` is a safety value function ``V(states (..., n)) -> (...)`` [m] (the published BRT
-    value a safety filter holds above ``value_level``), for :class:`SafetyValue`."""
+    value a safety filter holds above ``value_level``), for :class:`SafetyValue`; ``heading_cost`` the
+    cost-to-go over (x, y, θ) through the states it certifies (:class:`~solvers.heading_geodesic.HeadingCostMap`),
+    which :class:`GoalCostToGo` prefers wherever the robot's own state has one."""
 
     goal: Tensor | Sequence[float] | None = None
     occupancy: Tensor | None = None
@@ -35,6 +40,7 @@ class PlanContext:
     resolution: float = 1.0
     value: Callable[[Tensor], Tensor] | None = None
     value_level: float = 0.0
+    heading_cost: "HeadingCostMap | None" = None
 
 
 def _goal(own, context: PlanContext | None):
@@ -103,7 +109,15 @@ class GoalCostToGo:
         p = states[..., 1:, :2]
         d = finite_cost_to_go(context.cost_to_go.to(device=p.device, dtype=p.dtype), context.resolution)
         outside = float(d.max())
-        return self.weight * bilinear_lookup(d, context.origin, context.resolution, p, outside=outside).sum(-1)
+        flat = bilinear_lookup(d, context.origin, context.resolution, p, outside=outside).sum(-1)
+        heading = context.heading_cost
+        if heading is None:
+            return self.weight * flat
+        # over (x, y, θ) where the robot's own state reaches the goal through certified states: a rollout that
+        # ends facing into a passage it cannot turn round in costs the way out
+        start = states[..., :1, 0, :]                                   # (..., 1, n): every rollout's first state
+        use = heading.finite(start)
+        return self.weight * torch.where(use, heading(states[..., 1:, :]).sum(-1), flat)
 
 
 class SafetyValue:

@@ -9,123 +9,38 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
 from safelang.ros import ros_available
+from safelang.ros.launch import injected, received, wait_moving
 
 REQUIRED = os.environ.get("SAFELANG_REQUIRE_ROS") == "1"
 if REQUIRED and not ros_available():
     raise RuntimeError("SAFELANG_REQUIRE_ROS=1 but ROS 1 does not import (apt-get install python3-rospy ...)")
 pytestmark = pytest.mark.skipif(not ros_available(), reason="ROS 1 not installed (apt-get install python3-rospy ...)")
 
-ROOT = Path(__file__).resolve().parents[1]
 COMMAND = "Avoid the area surrounded by caution tape"
 NODE = ["config=hardware", "env=ros_sim", "commands=[]", "output.progress=false", "output.tensorboard=false"]
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-class RosWorld:
-    """A master on a free port, and the processes started against it (stopped at :meth:`close`)."""
-
-    def __init__(self, tmp: Path) -> None:
-        import rosgraph
-
-        self.tmp, self.uri = tmp, f"http://127.0.0.1:{_free_port()}"
-        self.env = {**os.environ, "ROS_MASTER_URI": self.uri, "ROS_HOSTNAME": "127.0.0.1", "MUJOCO_GL": "egl",
-                    "ROS_LOG_DIR": str(tmp / "ros_log"), "PYTHONUNBUFFERED": "1"}
-        self.procs: list[subprocess.Popen] = []
-        self.master = self.start("rosmaster", "--core", "-p", self.uri.rsplit(":", 1)[1], python=False)
-        deadline = time.monotonic() + 20
-        while not rosgraph.Master("/test", master_uri=self.uri).is_online():
-            assert time.monotonic() < deadline, "rosmaster did not come up"
-            time.sleep(0.1)
-
-    def start(self, *args: str, python: bool = True, name: str | None = None) -> subprocess.Popen:
-        cmd = [sys.executable, "-m", *args] if python else list(args)
-        out = open(self.tmp / f"{name or args[0].replace('.', '_')}.log", "w")
-        proc = subprocess.Popen(cmd, cwd=ROOT, env=self.env, stdout=out, stderr=subprocess.STDOUT)
-        self.procs.append(proc)
-        return proc
-
-    def robot(self, *extra: str) -> Path:
-        """The simulator behind ROS; returns its command log."""
-        log = self.tmp / "commands.log"
-        self.start("safelang.ros_sim", "config=hardware", "--command-log", str(log), *extra)
-        return log
-
-    def node(self, out: Path, *extra: str) -> subprocess.Popen:
-        return self.start("safelang.run", *NODE, f"hydra.run.dir={out}", *extra, name="node")
-
-    def say(self, text: str) -> None:
-        subprocess.run([sys.executable, "-m", "safelang.ros.say", text], cwd=ROOT, env=self.env, check=True,
-                       timeout=60, capture_output=True)
-
-    def close(self) -> None:
-        for p in reversed(self.procs):
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-        for p in reversed(self.procs):
-            try:
-                p.wait(10)
-            except subprocess.TimeoutExpired:
-                p.kill()
-
-
 @pytest.fixture
 def world(tmp_path):
-    w = RosWorld(tmp_path)
-    yield w
-    w.close()
+    from safelang.ros.launch import RosProcesses
 
-
-def commands(log: Path) -> np.ndarray:
-    """``(N, 3)``: wall time, v, ω of each cmd_vel the robot received."""
-    rows = [line.split() for line in log.read_text().splitlines() if line and not line.startswith("#")] \
-        if log.is_file() else []
-    return np.array(rows, dtype=float).reshape(-1, 3)
-
-
-def fault_windows(log: Path) -> dict[str, tuple[float, float]]:
-    """Injected fault → (start, end) wall time, from the robot's log."""
-    marks: dict[str, list[float]] = {}
-    for line in log.read_text().splitlines():
-        if line.startswith("# "):
-            _, stamp, _, name = line.split()
-            marks.setdefault(name, []).append(float(stamp))
-    return {k: (v[0], v[1]) for k, v in marks.items() if len(v) == 2}
-
-
-def wait_moving(log: Path, proc: subprocess.Popen, timeout: float = 120) -> float:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        c = commands(log)
-        moving = c[np.abs(c[:, 1:]).max(1) > 1e-6] if len(c) else c
-        if len(moving):
-            return float(moving[0, 0])
-        assert proc.poll() is None, f"the node exited ({proc.returncode}) before driving"
-        time.sleep(0.2)
-    raise AssertionError("the node never sent a moving command")
+    with RosProcesses(tmp_path) as w:
+        yield w
 
 
 def test_the_node_drives_the_robot_behind_ros_to_the_goal_around_a_spoken_constraint(world, tmp_path):
     from safelang.config import compose
     from safelang.run import run
 
-    log = world.robot()
-    node = world.node(tmp_path / "node")
+    log = world.robot("config=hardware")
+    node = world.node(tmp_path / "node", *NODE)
     wait_moving(log, node)
     world.say(COMMAND)                           # after start-up, on the language topic
     assert node.wait(150) == 0, (tmp_path / "node.log").read_text()[-3000:]
@@ -138,7 +53,7 @@ def test_the_node_drives_the_robot_behind_ros_to_the_goal_around_a_spoken_constr
         assert (tmp_path / "node" / name).is_file()
     sim = run(compose("config=hardware", "sim.max_time=0.5", "output.tensorboard=false"), tmp_path / "sim")
     assert set(r) == set(sim), set(r) ^ set(sim)
-    last = commands(log)[-1]
+    last = received(log)[-1]
     assert last[1] == 0 and last[2] == 0                  # the robot was left standing
 
 
@@ -147,18 +62,18 @@ def test_bad_or_stale_data_stops_the_robot_until_it_is_fresh_again_and_a_dead_ma
                 {"at": 7.5, "fault": "image_silence", "for": 2.5}, {"at": 12.0, "fault": "bad_depth", "for": 1.0},
                 {"at": 15.0, "fault": "pose_jump", "for": 1.0}]
     (tmp_path / "faults.yaml").write_text(yaml.safe_dump(schedule))
-    log = world.robot("--faults", str(tmp_path / "faults.yaml"))
-    node = world.node(tmp_path / "node", "robot.v_max=0.3", "sim.max_time=120")      # perceives: images matter
+    log = world.robot("config=hardware", "--faults", str(tmp_path / "faults.yaml"))
+    node = world.node(tmp_path / "node", *NODE, "robot.v_max=0.3", "sim.max_time=120")      # perceives: images matter
     start = wait_moving(log, node)
     deadline = time.monotonic() + 60
-    while "pose_jump" not in fault_windows(log) or time.time() < fault_windows(log)["pose_jump"][1] + 1.5:
+    while "pose_jump" not in injected(log) or time.time() < injected(log)["pose_jump"][1] + 1.5:
         assert time.monotonic() < deadline and node.poll() is None
         time.sleep(0.2)
     world.master.send_signal(signal.SIGINT)               # the master dies
     assert node.wait(30) != 0                             # the run ends, failed, with its results on disk
     r = json.loads((tmp_path / "node" / "results.json").read_text())
     assert "master" in r["status"] and r["steps"] > 50
-    c, windows = commands(log), fault_windows(log)
+    c, windows = received(log), injected(log)
     assert c[-1, 1] == 0 and c[-1, 2] == 0                # the last command is a stop
     reasons = [f["fault"] for f in r["faults"] if f["fault"]]
     expected = {"pose_silence": "no pose for", "pose_nan": "pose message rejected", "image_silence": "no rgb image",
@@ -177,8 +92,8 @@ def test_bad_or_stale_data_stops_the_robot_until_it_is_fresh_again_and_a_dead_ma
 
 
 def test_ctrl_c_leaves_a_stop_and_the_results(world, tmp_path):
-    log = world.robot()
-    node = world.node(tmp_path / "node", "method=safe_slam")
+    log = world.robot("config=hardware")
+    node = world.node(tmp_path / "node", *NODE, "method=safe_slam")
     wait_moving(log, node)
     time.sleep(1.0)
     node.send_signal(signal.SIGINT)
@@ -186,5 +101,5 @@ def test_ctrl_c_leaves_a_stop_and_the_results(world, tmp_path):
     time.sleep(0.5)
     r = json.loads((tmp_path / "node" / "results.json").read_text())
     assert r["status"] == "interrupted" and r["steps"] > 5
-    c = commands(log)
+    c = received(log)
     assert np.abs(c[:, 1]).max() > 0 and c[-1, 1] == 0 and c[-1, 2] == 0

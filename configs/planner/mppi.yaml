@@ -7,6 +7,9 @@ noise_mu: null              # e.g. [0.3, 0.0]: a forward bias explores faster bu
 temperature: 1.0
 control_cost: 0.015         # gamma of the u^T Sigma^-1 eps term (Nav2's default)
 smoothing: null             # odd Savitzky-Golay window, e.g. 5
+heading_cells: 12           # headings of the cost-to-go over (x, y, θ) through the states the published value certifies
+                            # (value-aware planners; solved with each value, off the loop's thread): a rollout
+                            # that ends facing into a passage the robot cannot turn round in costs the way out. 0: 2D only
 avoid_value_unsafe: true    # filtered methods whose planner knows the filter's failure set also plan around the cells
                             # the published value rules out in most headings (V <= filter.level), rebuilt with each
                             # value, and their `value` cost term reads it: no aiming for gaps the tube closes

@@ -10,6 +10,7 @@ temperature: 1.0
 control_cost: 0.015
 smoothing: null
 avoid_value_unsafe: false   # the paper's planner does not read the value function
+heading_cells: 0            # nor plan over headings
 cost:
   goal: {weight: 1.0}           # the paper's cost: Euclidean distance to the goal, summed over the rollout
   collision: {weight: 1.0e4}    # high penalty inside mapped obstacles (inflated by the robot radius)

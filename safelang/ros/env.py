@@ -373,7 +373,7 @@ class RosEnv(EnvBase):
     # --- Env ---------------------------------------------------------------------------------------------
     def reset(self, seed: int | None = 0) -> Observation:
         """Start the wall clock (``t = 0``) at the robot's current pose."""
-        self._t0, self._tick, self.t = time.monotonic(), 0, 0.0
+        self._t0, self._tick, self.t, self.started_unix = time.monotonic(), 0, 0.0, time.time()
         self.pose = self._latest_pose()
         self._set_fault(self.current_fault())
         return self._observation(None)

@@ -39,6 +39,16 @@ def _progress(total: int, enabled: bool):
     return tqdm(total=total, unit="step", leave=False)
 
 
+def deadline_report(rows: list[dict], period: float) -> dict | None:
+    """How the loop's per-step compute (sense to action, ``step_compute_s``) met the control period: its
+    median, 99th percentile and maximum [ms] and the steps that overran (``missed``)."""
+    if not rows:
+        return None
+    ms = np.array([r["step_compute_s"] for r in rows]) * 1e3
+    return {"period_ms": period * 1e3, "missed": int((ms > period * 1e3).sum()), "steps": len(rows),
+            "p50_ms": float(np.percentile(ms, 50)), "p99_ms": float(np.percentile(ms, 99)), "max_ms": float(ms.max())}
+
+
 class Episode:
     """Runs one episode of ``cfg`` (a nested mapping; see ``configs/``) and writes into ``out_dir``; ``env``
     replaces the configured environment (:func:`safelang.experiments.make_env`)."""
@@ -68,6 +78,7 @@ class Episode:
         self._value_aware = bool(cfg["planner"].get("avoid_value_unsafe", True)) and self.method.filtered and (
             self.method.planner_map == "inferred" or not self.method.language)
         self._safe_headings: np.ndarray | None = None       # (W, H) share of certified headings, published value
+        self._heading_cost = None                           # the planner's (x, y, θ) cost-to-go of that value
         self._physical = self.predictor.physical_source.occupied
         self._goal = tuple(self.env.goal)
         self.plan_context = self._plan_context(self._physical)
@@ -129,15 +140,29 @@ class Episode:
             if self.waiting_at is not None:
                 context = ex.plan_context(self.waiting_at, occupied, self.spec, self.radius, blocked=closed)
         if self._value_aware:               # the planner's ``value`` term reads the value in force
-            context = dataclasses.replace(context, value=self.backend.value, value_level=self.filter.level)
+            heading = self._heading_cost
+            if heading is not None and heading.goal != tuple(float(g) for g in context.goal):
+                heading = None              # solved for another goal (a waiting place, an old goal)
+            context = dataclasses.replace(context, value=self.backend.value, value_level=self.filter.level,
+                                          heading_cost=heading)
         return context
 
-    def _value_published(self) -> None:
-        """Re-plan with the share of headings the new value certifies per cell (``V > filter.level``)."""
+    def _value_published(self, heading_cost=None) -> None:
+        """Re-plan with the share of headings the new value certifies per cell (``V > filter.level``) and the
+        cost-to-go over (x, y, θ) through the states it certifies (``heading_cost``, solved with it)."""
         if not self._value_aware or self.backend.values is None:
             return
         self._safe_headings = ex.safe_headings(self.backend.values, self.filter.level)
+        self._heading_cost = heading_cost
         self.plan_context = self._plan_context(self._physical)
+
+    def _solve(self, margin: torch.Tensor, goal) -> tuple:
+        """The worker's job: the value of ``margin`` and, for a value-aware planner, its (x, y, θ) cost-to-go
+        to ``goal`` — both off the loop's thread under the realtime clock."""
+        update = self.backend.compute(margin)
+        plan = ex.heading_plan(self.cfg, update.values, self.backend.grid, self.filter.level, goal) \
+            if self._value_aware else None
+        return update, plan
 
     def _timing_split(self) -> dict[str, float] | None:
         """The loop's wall time by phase [s], ``other`` the remainder (``None`` before the loop ran)."""
@@ -176,7 +201,8 @@ class Episode:
         if self.backend is not None:
             report = self.backend.update(self._margin(self.failure))
             self.log["brt_update_s"].append(report.seconds)
-            self._value_published()
+            self._value_published(ex.heading_plan(self.cfg, self.backend.values, self.backend.grid, self.filter.level,
+                                                  self.plan_context.goal) if self._value_aware and report.ok else None)
 
     def _request_brt(self, t: float) -> None:
         """Ask for the value of the latest F̂; meanwhile the queries respect it (``backend.expect``)."""
@@ -190,7 +216,7 @@ class Episode:
         self.brt_pending = False
         self._brt_version = len(self._failure_times) - 1
         with self._timed("value_updates"):
-            self.brt_worker.submit(t, self.backend.compute, margin)
+            self.brt_worker.submit(t, self._solve, margin, tuple(self.plan_context.goal))
 
     def staleness(self, t: float) -> float:
         """How long the value in force has been older than the failure set [s] (0 when it is current or
@@ -232,16 +258,17 @@ class Episode:
             try:
                 if done.error is not None:
                     raise done.error
+                update, heading_cost = done.value
                 with self._timed("value_updates"):
-                    self.backend.publish(done.value)
+                    self.backend.publish(update)
                 with self._timed("planner"):
-                    self._value_published()
+                    self._value_published(heading_cost)
                 self._check_reachable(t)
                 self._value_version = self._brt_version
-                record.update(published_t=t, strategy=done.value.strategy)
+                record.update(published_t=t, strategy=update.strategy)
                 self.log["brt_update_s"].append(done.seconds)
                 writer.scalar("update/brt_s", done.seconds, step)
-                writer.scalar("update/brt_iterations", done.value.iterations, step)
+                writer.scalar("update/brt_iterations", update.iterations, step)
                 writer.image("map/brt_slice", self._brt_image(), step)
             except Exception as e:          # keep the last valid value function, keep going
                 log.error("value update failed at t=%.1f (%s); keeping the previous value function", t, e)
@@ -278,6 +305,9 @@ class Episode:
         max_steps = int(round(sim["max_time"] / sim["dt"]))
         perceive_every = max(1, int(round(cfg["perception"]["period"] / sim["dt"])))
         pending = deque(self.commands)           # configured commands not yet given
+        threads = torch.get_num_threads()
+        if self.realtime:                        # one core for the loop, one for the update beside it: two
+            torch.set_num_threads(1)             # OpenMP teams on two cores stall each other (workers.py)
         try:
             self.initial_value()                  # before the clock starts (a robot's is the wall clock)
             obs = env.reset(cfg["seed"])
@@ -294,6 +324,7 @@ class Episode:
                 for step in range(max_steps):
                     if env.done:                  # a replay ran out of data
                         break
+                    step_start = time.perf_counter()
                     t = env.t
                     if t >= sim["max_time"] - 1e-9:     # a live robot skips the ticks the loop overran
                         break
@@ -334,6 +365,7 @@ class Episode:
                         if self.truth_check is None else \
                         self.truth_check.check(env.pose, t, self.predictor.language.constraints)
                     self.max_staleness = max(self.max_staleness, row["value_staleness_s"])
+                    row["step_compute_s"] = time.perf_counter() - step_start      # against the control period
                     rows.append(row)
                     writer.step(step, row)
                     env.report(row, self.failure, lambda: self._brt_slice(float(env.pose[2])))
@@ -355,6 +387,7 @@ class Episode:
             status = f"failed: {type(e).__name__}: {e}"
             raise
         finally:
+            torch.set_num_threads(threads)
             if self.setup_s is not None:
                 self.wall_s = time.perf_counter() - wall_start
                 for phase, seconds in self._timing_split().items():
@@ -406,10 +439,11 @@ class Episode:
                     "constraints": [{**c.as_dict(), "min_clearance_m": None if self.truth_check is None
                                      else self.truth_check.min_clearance.get(i)}
                                     for i, c in enumerate(self.predictor.language.constraints)],
-                    "timing_s": self._timing_split(),
+                    "timing_s": self._timing_split(), "deadline": deadline_report(rows, self.env.dt),
                     "goal_reachable": self.goal_reachable, "goal_reachability_changes": self.reachability,
                     "waiting_at": None if self.waiting_at is None else list(self.waiting_at),
-                    "faults": list(self.env.faults), "errors": self.log["errors"]})
+                    "faults": list(self.env.faults), "clock_started_unix": self.env.started_unix,
+                    "errors": self.log["errors"]})
         return out
 
     def _plot(self, rows, results: dict) -> None:

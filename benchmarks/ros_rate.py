@@ -1,0 +1,86 @@
+"""The control rate a robot gets over ROS: ``cmd_vel`` messages received per wall second, while value updates
+compute beside the loop.
+
+    python benchmarks/ros_rate.py [--json out.json] [--command TEXT] [override ...]
+
+Runs the set-up of the end-to-end test (tests/test_ros.py): a real master, the simulator behind ROS
+(``python -m safelang.ros_sim config=hardware``) and the node (``python -m safelang.run config=hardware
+env=ros_sim``), the command said on the language topic once the robot drives. Prints, per second from the
+first moving command to the node's last, the messages the robot received, their share of the control rate, and
+whether a value update was computing in that second; then the watchdog's stand-ins (the loop silent for longer
+than ``env.faults.command_timeout``). Extra arguments are Hydra overrides for the node.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from safelang.ros.launch import RosProcesses, received, wait_moving  # noqa: E402
+
+NODE = ["config=hardware", "env=ros_sim", "commands=[]", "output.progress=false"]
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", type=Path, default=ROOT / "benchmarks" / "results" / "ros_rate.json")
+    ap.add_argument("--command", default="Avoid the area surrounded by caution tape")
+    args, overrides = ap.parse_known_args(argv)
+    folder = Path(tempfile.mkdtemp(prefix="ros_rate_"))
+    with RosProcesses(folder) as ros:
+        log = ros.robot("config=hardware")
+        node = ros.node(folder / "node", *NODE, *overrides)
+        wait_moving(log, node)
+        ros.say(args.command)
+        code = node.wait(300)
+        time.sleep(0.5)
+    results = json.loads((folder / "node" / "results.json").read_text())
+    if code != 0:
+        print(f"the node exited with {code}; see {folder / 'node.log'}")
+    dt = float(next((o.split("=")[1] for o in overrides if o.startswith("sim.dt=")), 0.1))
+    rate = 1.0 / dt
+    start = results["clock_started_unix"]
+    c = received(log)
+    moving = c[np.abs(c[:, 1:]).max(1) > 1e-6]
+    t0, t1 = moving[0, 0], start + results["steps"] * dt
+    updates = [(start + u["requested_t"], start + (u["published_t"] if u["published_t"] is not None else results["steps"] * dt))
+               for u in results["value_updates"]]
+    rows = []
+    print("second | cmd_vel received | % of the control rate | value update computing")
+    print("--- | --- | --- | ---")
+    for k in range(int(np.floor(t1 - t0))):
+        a, b = t0 + k, t0 + k + 1
+        n = int(((c[:, 0] >= a) & (c[:, 0] < b)).sum())
+        busy = any(u0 < b and u1 > a for u0, u1 in updates)
+        rows.append({"second": k, "messages": n, "share": n / rate, "update_computing": busy})
+        print(f"{k} | {n} | {100 * n / rate:.0f} % | {'yes' if busy else ''}")
+    shares = np.array([r["share"] for r in rows])
+    busy = np.array([r["update_computing"] for r in rows], bool)
+    watchdog = [f for f in results["faults"] if f["fault"] and "watchdog" in f["fault"]]
+    summary = {"seconds": len(rows), "min_share": float(shares.min()) if len(rows) else None,
+               "min_share_while_updating": float(shares[busy].min()) if busy.any() else None,
+               "seconds_below_90": int((shares < 0.9).sum()), "watchdog_stops": len(watchdog),
+               "reached_goal": results["reached_goal"], "abides": results["abides"],
+               "brt_update_s": results["brt_update_s"], "real_time_factor": results["real_time_factor"]}
+    during = summary["min_share_while_updating"]
+    print(f"\n{len(rows)} s driving: lowest {100 * summary['min_share']:.0f} % of {rate:g} Hz "
+          f"({'n/a' if during is None else f'{100 * during:.0f} %'} while an update computed), "
+          f"{summary['seconds_below_90']} s below 90 %, {len(watchdog)} watchdog stops; "
+          f"reached_goal={results['reached_goal']} abides={results['abides']}; value updates "
+          f"{', '.join(f'{s:.1f}' for s in results['brt_update_s'])} s")
+    out = {"rows": rows, "summary": summary, "overrides": overrides}
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(out, indent=2))
+    return out
+
+
+if __name__ == "__main__":
+    main()

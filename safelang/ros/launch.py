@@ -1,0 +1,116 @@
+"""Start a ROS 1 master and safelang's processes against it — the simulator behind ROS, the node, a spoken
+command — each its own process, as on a robot (for the tests, ``benchmarks/ros_rate.py`` and demos)."""
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class RosProcesses:
+    """A master on a free port (``rosmaster --core``) and the processes started against it, their output in
+    ``folder/NAME.log``; :meth:`close` stops them (SIGINT, then SIGKILL)."""
+
+    def __init__(self, folder: str | Path, startup_s: float = 20.0) -> None:
+        from safelang.ros import require_ros
+
+        require_ros()
+        import rosgraph
+
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.uri = f"http://127.0.0.1:{free_port()}"
+        self.env = {**os.environ, "ROS_MASTER_URI": self.uri, "ROS_HOSTNAME": "127.0.0.1",
+                    "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "ROS_LOG_DIR": str(self.folder / "ros_log"),
+                    "PYTHONUNBUFFERED": "1"}
+        self.procs: list[subprocess.Popen] = []
+        self.master = self.start("rosmaster", "--core", "-p", self.uri.rsplit(":", 1)[1], python=False)
+        deadline = time.monotonic() + startup_s
+        while not rosgraph.Master("/launch", master_uri=self.uri).is_online():
+            if time.monotonic() > deadline or self.master.poll() is not None:
+                self.close()
+                raise RuntimeError(f"rosmaster did not come up at {self.uri} (see {self.folder / 'rosmaster.log'})")
+            time.sleep(0.1)
+
+    def start(self, *args: str, python: bool = True, name: str | None = None) -> subprocess.Popen:
+        """``python -m ARGS`` (or the program ``ARGS``) against the master."""
+        cmd = [sys.executable, "-m", *args] if python else list(args)
+        out = open(self.folder / f"{name or args[0].replace('.', '_')}.log", "w")
+        proc = subprocess.Popen(cmd, cwd=ROOT, env=self.env, stdout=out, stderr=subprocess.STDOUT)
+        self.procs.append(proc)
+        return proc
+
+    def robot(self, *args: str) -> Path:
+        """``python -m safelang.ros_sim ARGS`` with a command log; returns the log's path."""
+        log = self.folder / "commands.log"
+        self.start("safelang.ros_sim", "--command-log", str(log), *args)
+        return log
+
+    def node(self, out: str | Path, *overrides: str) -> subprocess.Popen:
+        """``python -m safelang.run OVERRIDES`` writing into ``out``."""
+        return self.start("safelang.run", f"hydra.run.dir={out}", *overrides, name="node")
+
+    def say(self, text: str, topic: str = "/language_constraint") -> None:
+        subprocess.run([sys.executable, "-m", "safelang.ros.say", text, "--topic", topic], cwd=ROOT, env=self.env,
+                       check=True, timeout=60, capture_output=True)
+
+    def close(self) -> None:
+        for p in reversed(self.procs):
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        for p in reversed(self.procs):
+            try:
+                p.wait(10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+    def __enter__(self) -> "RosProcesses":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def received(log: Path) -> np.ndarray:
+    """``(N, 3)`` wall time, v, ω of each ``cmd_vel`` a ``ros_sim --command-log`` received."""
+    rows = [line.split() for line in log.read_text().splitlines() if line and not line.startswith("#")] \
+        if log.is_file() else []
+    return np.array(rows, dtype=float).reshape(-1, 3)
+
+
+def injected(log: Path) -> dict[str, tuple[float, float]]:
+    """Fault → (start, end) wall time, as the robot's command log marks them."""
+    marks: dict[str, list[float]] = {}
+    for line in log.read_text().splitlines():
+        if line.startswith("# "):
+            _, stamp, _, name = line.split()
+            marks.setdefault(name, []).append(float(stamp))
+    return {k: (v[0], v[1]) for k, v in marks.items() if len(v) == 2}
+
+
+def wait_moving(log: Path, node: subprocess.Popen, timeout: float = 120.0) -> float:
+    """Wall time of the first moving command the robot received (the node is driving)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        c = received(log)
+        moving = c[np.abs(c[:, 1:]).max(1) > 1e-6] if len(c) else c
+        if len(moving):
+            return float(moving[0, 0])
+        if node.poll() is not None:
+            raise RuntimeError(f"the node exited ({node.returncode}) before driving")
+        time.sleep(0.2)
+    raise TimeoutError("the node never sent a moving command")

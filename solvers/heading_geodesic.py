@@ -1,0 +1,141 @@
+"""Cost-to-go over (x, y, θ) through the certified set: the time a unicycle needs to reach the goal while every
+state it passes keeps the safety value above the filter's level, in metres at full speed.
+
+The 2D cost-to-go (:mod:`solvers.geodesic`) knows positions only; in a passage the filter certifies for some
+headings only (a narrow gap between a constraint and a wall), a robot that enters it facing the wrong way cannot
+turn round there — every heading it would turn through is ruled out — and a position-only cost-to-go lets the
+planner drive it in anyway. Over (x, y, θ) the way out is priced: entering facing west costs the detour to a
+place where turning is allowed.
+
+Solved by value iteration (Bellman updates from ``+∞``, exact for a shortest path on the lattice once every
+value has settled) on the value grid's own nodes, with the motion primitives of the unicycle held for one step:
+full speed straight and on a hard turn (``ω = 0, ±ω_max`` for ``τ = h / v_max``, ``h`` the cell size) and the
+tightest turn at the slowest speed (``v_min``, one heading slice; on the spot when ``v_min ≤ 0``). Each
+primitive's displacement depends on the heading only, so one update is a few grouped 3×3 convolutions over the
+heading slices (bilinear in x, y; linear in θ between neighbouring slices) — no per-node Python.
+"""
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+BIG = 1.0e9
+"""The cost of a node no certified path leaves from [m] (finite, so interpolation stays finite)."""
+REAL_BELOW = 1.0e4
+"""Costs at or above this [m] are not real: a landing that interpolates an unreachable node with a weight
+≥ 1e-5 lands there (no path is 10 km long), so half-blocked landings never pass for real ones."""
+
+
+def primitives(n_theta: int, h: float, v_min: float, v_max: float, w_max: float) -> list[tuple[float, float, float, float]]:
+    """``(speed, ω, duration, cost)`` of each motion primitive (module docstring); ``cost`` [m] is the duration
+    at full speed."""
+    tau = h / v_max
+    out = [(v_max, 0.0, tau, h)]
+    if w_max > 0:
+        out += [(v_max, w_max, tau, h), (v_max, -w_max, tau, h)]
+        turn = (2 * math.pi / n_theta) / w_max            # one heading slice at the tightest turn
+        slow = max(v_min, 0.0)
+        out += [(slow, w_max, turn, v_max * turn), (slow, -w_max, turn, v_max * turn)]
+    return out
+
+
+def _displacement(theta: Tensor, v: float, w: float, t: float) -> tuple[Tensor, Tensor]:
+    """Exact unicycle displacement ``(dx, dy)`` [m] from heading ``theta`` after ``t`` at ``(v, ω)``."""
+    if abs(w) < 1e-12:
+        return v * t * torch.cos(theta), v * t * torch.sin(theta)
+    return (v / w * (torch.sin(theta + w * t) - torch.sin(theta)),
+            -v / w * (torch.cos(theta + w * t) - torch.cos(theta)))
+
+
+def _shift_kernels(dx: Tensor, dy: Tensor, h: float) -> Tensor:
+    """``(Θ, 1, 3, 3)`` bilinear kernels: ``conv2d(J, kernel[k], padding=1)[i, j] ≈ J(i + dx_k/h, j + dy_k/h)``
+    (displacements of at most one cell)."""
+    fx, fy = dx / h, dy / h
+    if fx.abs().max() > 1 + 1e-6 or fy.abs().max() > 1 + 1e-6:
+        raise ValueError("a primitive moves more than one cell; use a shorter step")
+    kernel = torch.zeros(len(dx), 1, 3, 3, dtype=dx.dtype)
+    x0, y0 = torch.floor(fx), torch.floor(fy)
+    ax, ay = fx - x0, fy - y0
+    for ox, wx in ((x0, 1 - ax), (x0 + 1, ax)):
+        for oy, wy in ((y0, 1 - ay), (y0 + 1, ay)):
+            ix, iy = (ox + 1).long().clamp(0, 2), (oy + 1).long().clamp(0, 2)
+            kernel[torch.arange(len(dx)), 0, ix, iy] += wx * wy
+    return kernel
+
+
+def heading_cost_to_go(certified: Tensor, goal: Tensor, spacing: tuple[float, float, float], theta0: float,
+                       v_min: float, v_max: float, w_max: float, max_iterations: int | None = None) -> Tensor:
+    """``(W, H, Θ)`` [m]: the full-speed-equivalent time to reach a ``goal`` node from each node along nodes that
+    are all ``certified``; :data:`BIG` where none reaches it.
+
+    Args:
+        certified: ``(W, H, Θ)`` bool, the nodes a path may use (the value above the filter's level).
+        goal: ``(W, H)`` bool, the goal region (any heading).
+        spacing: node spacing ``(h, h, 2π/Θ)`` (square cells; θ periodic).
+        theta0: the heading of slice 0 [rad].
+        v_min, v_max, w_max: the unicycle's speed range [m/s] and turn-rate bound [rad/s].
+        max_iterations: cap on the Bellman updates (default: enough for any path on the grid).
+    """
+    W, H, n = certified.shape
+    h = float(spacing[0])
+    dtype = torch.float32
+    theta = theta0 + torch.arange(n, dtype=torch.float64) * spacing[2]
+    moves = []
+    for v, w, t, cost in primitives(n, h, v_min, v_max, w_max):
+        dx, dy = _displacement(theta, v, w, t)
+        turn = w * t / spacing[2]                      # heading slices turned (fractional)
+        m = math.floor(turn + 1e-9)
+        a = turn - m
+        moves.append((_shift_kernels(dx, dy, h).to(dtype), m, a, cost))
+    ok = certified.to(torch.bool).permute(2, 0, 1).contiguous()         # (Θ, W, H)
+    target = goal.to(torch.bool)[None].expand(n, W, H) & ok
+    J = torch.full((n, W, H), BIG, dtype=dtype)
+    J[target] = 0.0
+    iterations = max_iterations or 4 * (W + H + n)
+
+    def shifted(slices: Tensor, kernel: Tensor) -> Tensor:
+        return F.conv2d(F.pad(slices[None], (1, 1, 1, 1), value=BIG), kernel, groups=n)[0]
+
+    for _ in range(iterations):
+        best = J
+        for kernel, m, a, cost in moves:
+            # from slice k the primitive lands at heading k + m (k + m + 1 with weight a), shifted by slice k's
+            # displacement: roll the landing slice onto k, then shift each slice by its own kernel
+            landed = shifted(torch.roll(J, -m, 0), kernel)
+            if a > 1e-9:
+                landed = (1 - a) * landed + a * shifted(torch.roll(J, -m - 1, 0), kernel)
+            landed = torch.where(landed < REAL_BELOW, landed + cost, torch.full_like(landed, BIG))
+            best = torch.minimum(best, landed)
+        best = torch.where(ok, best, torch.full_like(best, BIG))
+        best[target] = 0.0
+        if torch.equal(best, J):
+            break
+        J = best
+    return J.permute(1, 2, 0).contiguous()
+
+
+class HeadingCostMap:
+    """The cost-to-go ``(W, H, Θ)`` of :func:`heading_cost_to_go` as a lookup ``states (..., 3) -> (...)`` [m]
+    (trilinear, θ periodic) on ``grid``; nodes no certified path leaves from rank behind every other (the
+    largest finite cost plus the map's diagonal, as :func:`solvers.costs.finite_cost_to_go`), ``finite`` says
+    whether a state's own cost is a real one. ``goal`` is what it was solved for."""
+
+    def __init__(self, cost: Tensor, grid, goal: tuple[float, float]) -> None:
+        reachable = cost < BIG
+        top = cost[reachable].max() if reachable.any() else cost.new_zeros(())
+        diagonal = float(math.hypot(grid.hi[0] - grid.lo[0], grid.hi[1] - grid.lo[1]))
+        self.unreachable = float(top) + diagonal
+        self.cost = torch.where(reachable, cost, torch.full_like(cost, self.unreachable))
+        self.grid, self.goal = grid, tuple(float(g) for g in goal)
+
+    def __call__(self, states: Tensor) -> Tensor:
+        c = self.grid.interpolate(self.cost.to(states.device, states.dtype), states[..., :3], outside=self.unreachable)
+        return torch.nan_to_num(c, nan=self.unreachable)
+
+    def finite(self, states: Tensor) -> Tensor:
+        """``(...)`` bool: the state reaches the goal through certified nodes (its cost is below the rank of
+        the unreachable ones)."""
+        return self(states) < self.unreachable - 1e-6
