@@ -70,6 +70,12 @@ def main(argv=None) -> dict:
                "seconds_below_90": int((shares < 0.9).sum()), "watchdog_stops": len(watchdog),
                "reached_goal": results["reached_goal"], "abides": results["abides"],
                "brt_update_s": results["brt_update_s"], "real_time_factor": results["real_time_factor"]}
+    print("\nwhile | seconds | lowest | median | below 90 %")
+    print("--- | --- | --- | --- | ---")
+    for name, mask in (("a value update computes", busy), ("no update computes", ~busy)):
+        if mask.any():
+            print(f"{name} | {int(mask.sum())} | {100 * shares[mask].min():.0f} % | {100 * np.median(shares[mask]):.0f} % "
+                  f"| {int((shares[mask] < 0.9).sum())}")
     during = summary["min_share_while_updating"]
     print(f"\n{len(rows)} s driving: lowest {100 * summary['min_share']:.0f} % of {rate:g} Hz "
           f"({'n/a' if during is None else f'{100 * during:.0f} %'} while an update computed), "

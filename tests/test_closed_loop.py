@@ -48,7 +48,7 @@ def test_same_seed_same_results_under_the_fixed_clock(hallway_safe_lang, tmp_pat
     again = run(compose("config=sim_hallway", "method=safe_lang"), tmp_path)
     def strip(r):                            # wall-clock times differ run to run; everything else may not
         out = {k: v for k, v in r.items() if k not in ("plan_time_s", "brt_update_s", "detector_s", "setup_s",
-                                                       "wall_s", "real_time_factor", "timing_s")}
+                                                       "wall_s", "real_time_factor", "timing_s", "deadline")}
         out["value_updates"] = [{k: v for k, v in u.items() if k != "compute_s"} for u in r["value_updates"]]
         return out
 

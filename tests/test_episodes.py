@@ -15,8 +15,10 @@ def compose(*overrides):
 
 
 def test_the_filter_keeps_the_robot_out_under_the_values_worst_disturbance(tmp_path):
-    """(The uniform disturbance is the simulator's own: tests/test_sim.py.)"""
-    results = run(compose("config=sim_hallway", "sim.disturbance=adversarial", "sim.max_time=5"), tmp_path)
+    """A planner blind to the tube, so the filter has to act. (The uniform disturbance is the simulator's own:
+    tests/test_sim.py.)"""
+    results = run(compose("config=sim_hallway", "sim.disturbance=adversarial", "sim.max_time=5",
+                          "planner.avoid_value_unsafe=false"), tmp_path)
     assert results["complete"] and not results["collided"] and results["filter_active_frac"] > 0
     assert all(c["min_clearance_m"] > 0 for c in results["constraints"])     # every named constraint kept
 
