@@ -24,9 +24,10 @@ from torch import Tensor
 
 BIG = 1.0e9
 """The cost of a node no certified path leaves from [m] (finite, so interpolation stays finite)."""
-REAL_BELOW = 1.0e4
-"""Costs at or above this [m] are not real: a landing that interpolates an unreachable node with a weight
-≥ 1e-5 lands there (no path is 10 km long), so half-blocked landings never pass for real ones."""
+REAL_WEIGHT = 0.5
+"""A landing point counts when at least this share of its interpolation weight lies on nodes that reach the
+goal; its cost is then interpolated over those nodes alone (renormalised). Requiring every corner would stop
+the set growing by fractional moves from a small start (a robot's own nodes); any share would let it leak."""
 
 
 def primitives(n_theta: int, h: float, v_min: float, v_max: float, w_max: float) -> list[tuple[float, float, float, float]]:
@@ -67,13 +68,16 @@ def _shift_kernels(dx: Tensor, dy: Tensor, h: float) -> Tensor:
 
 
 def heading_cost_to_go(certified: Tensor, goal: Tensor, spacing: tuple[float, float, float], theta0: float,
-                       v_min: float, v_max: float, w_max: float, max_iterations: int | None = None) -> Tensor:
+                       v_min: float, v_max: float, w_max: float, max_iterations: int | None = None,
+                       reverse: bool = False) -> Tensor:
     """``(W, H, Θ)`` [m]: the full-speed-equivalent time to reach a ``goal`` node from each node along nodes that
-    are all ``certified``; :data:`BIG` where none reaches it.
+    are all ``certified``; :data:`BIG` where none reaches it. With ``reverse`` the primitives run backwards
+    (``−v, −ω``: the unicycle is time-reversible), so the result is the time *from* the ``goal`` nodes (taken as
+    ``(W, H)`` or ``(W, H, Θ)`` start nodes) to each node: the set a robot there can reach.
 
     Args:
         certified: ``(W, H, Θ)`` bool, the nodes a path may use (the value above the filter's level).
-        goal: ``(W, H)`` bool, the goal region (any heading).
+        goal: ``(W, H)`` bool, the goal region (any heading), or ``(W, H, Θ)`` bool goal nodes.
         spacing: node spacing ``(h, h, 2π/Θ)`` (square cells; θ periodic).
         theta0: the heading of slice 0 [rad].
         v_min, v_max, w_max: the unicycle's speed range [m/s] and turn-rate bound [rad/s].
@@ -83,33 +87,44 @@ def heading_cost_to_go(certified: Tensor, goal: Tensor, spacing: tuple[float, fl
     h = float(spacing[0])
     dtype = torch.float32
     theta = theta0 + torch.arange(n, dtype=torch.float64) * spacing[2]
-    moves = []
-    for v, w, t, cost in primitives(n, h, v_min, v_max, w_max):
-        dx, dy = _displacement(theta, v, w, t)
+    sign = -1.0 if reverse else 1.0
+    # each primitive lands at heading k + m (and k + m + 1 with weight a) shifted by slice k's displacement: a
+    # "component" is one (landing-slice roll, kernel) pair; a move mixes one or two of them
+    rolls, kernels, mix, costs = [], [], [], []
+    for move, (v, w, t, cost) in enumerate(primitives(n, h, v_min, v_max, w_max)):
+        v, w = sign * v, sign * w
+        kernel = _shift_kernels(*_displacement(theta, v, w, t), h).to(dtype)
         turn = w * t / spacing[2]                      # heading slices turned (fractional)
         m = math.floor(turn + 1e-9)
         a = turn - m
-        moves.append((_shift_kernels(dx, dy, h).to(dtype), m, a, cost))
+        for roll, weight in ((m, 1 - a), (m + 1, a)):
+            if weight > 1e-9:
+                rolls.append(roll)
+                kernels.append(kernel)
+                mix.append((move, len(rolls) - 1, weight))
+        costs.append(cost)
+    C, M = len(rolls), len(costs)
+    weights = torch.cat([torch.cat([k, k]) for k in kernels])          # (C·2Θ, 1, 3, 3): cost and weight channels
+    mixing = torch.zeros(M, C, dtype=dtype)
+    for move, component, weight in mix:
+        mixing[move, component] = weight
+    step_cost = torch.tensor(costs, dtype=dtype).reshape(M, 1, 1, 1)
     ok = certified.to(torch.bool).permute(2, 0, 1).contiguous()         # (Θ, W, H)
-    target = goal.to(torch.bool)[None].expand(n, W, H) & ok
+    goal = goal.to(torch.bool)
+    target = (goal[None].expand(n, W, H) if goal.ndim == 2 else goal.permute(2, 0, 1)) & ok
     J = torch.full((n, W, H), BIG, dtype=dtype)
     J[target] = 0.0
     iterations = max_iterations or 4 * (W + H + n)
-
-    def shifted(slices: Tensor, kernel: Tensor) -> Tensor:
-        return F.conv2d(F.pad(slices[None], (1, 1, 1, 1), value=BIG), kernel, groups=n)[0]
-
     for _ in range(iterations):
-        best = J
-        for kernel, m, a, cost in moves:
-            # from slice k the primitive lands at heading k + m (k + m + 1 with weight a), shifted by slice k's
-            # displacement: roll the landing slice onto k, then shift each slice by its own kernel
-            landed = shifted(torch.roll(J, -m, 0), kernel)
-            if a > 1e-9:
-                landed = (1 - a) * landed + a * shifted(torch.roll(J, -m - 1, 0), kernel)
-            landed = torch.where(landed < REAL_BELOW, landed + cost, torch.full_like(landed, BIG))
-            best = torch.minimum(best, landed)
-        best = torch.where(ok, best, torch.full_like(best, BIG))
+        real = (J < BIG).to(dtype)
+        real_cost = J * real
+        stacked = torch.cat([torch.cat([torch.roll(real_cost, -r, 0), torch.roll(real, -r, 0)]) for r in rolls])
+        landed = F.conv2d(F.pad(stacked[None], (1, 1, 1, 1)), weights, groups=C * 2 * n)[0]   # zero pad: not real
+        landed = torch.einsum("mc,cxkij->mxkij", mixing, landed.reshape(C, 2, n, W, H))         # (M, 2, Θ, W, H)
+        total, weight = landed[:, 0], landed[:, 1]
+        candidate = torch.where(weight >= REAL_WEIGHT, total / weight.clamp(min=1e-6) + step_cost, BIG)
+        best = torch.minimum(J, candidate.min(0).values)
+        best = torch.where(ok, best, BIG)
         best[target] = 0.0
         if torch.equal(best, J):
             break
