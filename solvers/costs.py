@@ -31,7 +31,7 @@ class PlanContext:
     term's own. ``value`` is a safety value function ``V(states (..., n)) -> (...)`` [m] (the published BRT
     value a safety filter holds above ``value_level``), for :class:`SafetyValue`; ``heading_cost`` the
     cost-to-go over (x, y, θ) through the states it certifies (:class:`~solvers.heading_geodesic.HeadingCostMap`),
-    which :class:`GoalCostToGo` prefers wherever the robot's own state has one."""
+    whose heading excess :class:`GoalCostToGo` adds to the position-only cost-to-go."""
 
     goal: Tensor | Sequence[float] | None = None
     occupancy: Tensor | None = None
@@ -96,8 +96,9 @@ def finite_cost_to_go(distance: Tensor, resolution: float) -> Tensor:
 
 class GoalCostToGo:
     """``weight · Σ_{t=1..T} D(p_t)`` with ``D`` the context's cost-to-go map (bilinear): the path length to
-    the goal around the obstacles, so a rollout that heads for a dead end costs what the way out costs.
-    Without a map in the context it is :class:`GoalDistance` (the Euclidean distance)."""
+    the goal around the obstacles, so a rollout that heads for a dead end costs what the way out costs; with a
+    ``heading_cost`` in the context each state also pays what its heading adds (the way out of a passage it
+    faces the wrong way in). Without a map in the context it is :class:`GoalDistance` (the Euclidean distance)."""
 
     def __init__(self, goal=None, weight: float = 1.0) -> None:
         self.goal, self.weight = goal, float(weight)
@@ -113,11 +114,9 @@ class GoalCostToGo:
         heading = context.heading_cost
         if heading is None:
             return self.weight * flat
-        # over (x, y, θ) where the robot's own state reaches the goal through certified states: a rollout that
-        # ends facing into a passage it cannot turn round in costs the way out
-        start = states[..., :1, 0, :]                                   # (..., 1, n): every rollout's first state
-        use = heading.finite(start)
-        return self.weight * torch.where(use, heading(states[..., 1:, :]).sum(-1), flat)
+        # plus what each state's heading adds over the best heading there (through the states the value
+        # certifies): a rollout facing into a passage it cannot turn round in costs the way out
+        return self.weight * (flat + heading.excess(states[..., 1:, :]).sum(-1))
 
 
 class SafetyValue:

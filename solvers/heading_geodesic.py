@@ -133,24 +133,32 @@ def heading_cost_to_go(certified: Tensor, goal: Tensor, spacing: tuple[float, fl
 
 
 class HeadingCostMap:
-    """The cost-to-go ``(W, H, Θ)`` of :func:`heading_cost_to_go` as a lookup ``states (..., 3) -> (...)`` [m]
-    (trilinear, θ periodic) on ``grid``; nodes no certified path leaves from rank behind every other (the
-    largest finite cost plus the map's diagonal, as :func:`solvers.costs.finite_cost_to_go`), ``finite`` says
-    whether a state's own cost is a real one. ``goal`` is what it was solved for."""
+    """The cost-to-go ``(W, H, Θ)`` of :func:`heading_cost_to_go` on ``grid`` (θ periodic), for a planner whose
+    own map may be newer than the value this was solved from.
+
+    :meth:`excess` ``states (..., 3) -> (...)`` [m] is what the heading adds: the cost at that heading minus the
+    cost at the best heading in the same place (trilinear), capped at the map's diagonal for headings no
+    certified path leaves from, 0 where no heading has one (nothing to say: the planner's position-only
+    cost-to-go decides). Added to that cost-to-go it keeps the planner's newest obstacles and prices facing
+    the wrong way. :meth:`finite` says whether a state reaches the goal through certified states. ``goal`` is
+    what it was solved for."""
 
     def __init__(self, cost: Tensor, grid, goal: tuple[float, float]) -> None:
         reachable = cost < BIG
-        top = cost[reachable].max() if reachable.any() else cost.new_zeros(())
-        diagonal = float(math.hypot(grid.hi[0] - grid.lo[0], grid.hi[1] - grid.lo[1]))
-        self.unreachable = float(top) + diagonal
-        self.cost = torch.where(reachable, cost, torch.full_like(cost, self.unreachable))
-        self.grid, self.goal = grid, tuple(float(g) for g in goal)
+        cap = float(math.hypot(grid.hi[0] - grid.lo[0], grid.hi[1] - grid.lo[1]))
+        best = torch.where(reachable, cost, torch.full_like(cost, float("inf"))).min(-1, keepdim=True).values
+        some = torch.isfinite(best)
+        excess = torch.where(reachable, cost - torch.where(some, best, 0.0), torch.full_like(cost, cap))
+        self.excess_grid = torch.where(some, excess.clamp(max=cap), torch.zeros_like(cost))
+        self.reachable = reachable.to(cost.dtype)
+        self.cost, self.grid, self.goal = cost, grid, tuple(float(g) for g in goal)
 
-    def __call__(self, states: Tensor) -> Tensor:
-        c = self.grid.interpolate(self.cost.to(states.device, states.dtype), states[..., :3], outside=self.unreachable)
-        return torch.nan_to_num(c, nan=self.unreachable)
+    def excess(self, states: Tensor) -> Tensor:
+        e = self.grid.interpolate(self.excess_grid.to(states.device, states.dtype), states[..., :3], outside=0.0)
+        return torch.nan_to_num(e, nan=0.0)
 
     def finite(self, states: Tensor) -> Tensor:
-        """``(...)`` bool: the state reaches the goal through certified nodes (its cost is below the rank of
-        the unreachable ones)."""
-        return self(states) < self.unreachable - 1e-6
+        """``(...)`` bool: the state reaches the goal through certified nodes (most of its interpolation weight
+        lies on nodes that do)."""
+        r = self.grid.interpolate(self.reachable.to(states.device, states.dtype), states[..., :3], outside=0.0)
+        return torch.nan_to_num(r, nan=0.0) >= REAL_WEIGHT

@@ -50,6 +50,7 @@ def test_a_corridor_that_certifies_only_east_and_west_makes_the_wrong_heading_pa
 
 
 def test_following_the_cost_down_reaches_the_goal_through_certified_states():
+    """And the planner's view of it: wrong headings cost extra where a right one exists."""
     rng = np.random.default_rng(3)
     W, Hh = 40, 30
     cert = torch.ones(W, Hh, N, dtype=torch.bool)
@@ -66,6 +67,9 @@ def test_following_the_cost_down_reaches_the_goal_through_certified_states():
     cost = HeadingCostMap(J, grid, (3.6, 2.6))
     state = torch.tensor([0.3, 0.3, 0.0])
     assert cost.finite(state[None]).item()
+    here = torch.tensor([[2.0, 1.5, a] for a in np.linspace(0, 2 * math.pi, N, endpoint=False)])
+    excess = cost.excess(here)
+    assert float(excess.min()) == pytest.approx(0.0, abs=1e-4) and float(excess.max()) > 0.1
     moves = primitives(N, H, v_min, v_max, w_max)
     for _ in range(400):
         i, j, k = (int(round(float(state[0]) / H)), int(round(float(state[1]) / H)),
@@ -81,7 +85,7 @@ def test_following_the_cost_down_reaches_the_goal_through_certified_states():
             else:
                 nxt = state + torch.tensor([v / w * (math.sin(th + w * t) - math.sin(th)),
                                             -v / w * (math.cos(th + w * t) - math.cos(th)), w * t])
-            total = c + float(cost(nxt[None]))
+            total = c + float(grid.interpolate(J, nxt[None]))
             if best is None or total < best[0]:
                 best = (total, nxt)
         state = best[1]

@@ -16,7 +16,8 @@ from safelang.sequence import SequenceEnv
 from safelang.sequence.tum import (associate, matrix_from_pose, quaternion_from_matrix, read_floor_plan,
                                    write_floor_plan)
 
-FAST = ["brt.theta_cells=24", "planner.num_samples=512", "output.tensorboard=false", "output.progress=false"]
+# lighter settings; the (x, y, θ) planner is tests/test_closed_loop.py's and test_heading_geodesic.py's subject
+FAST = ["planner.heading_cells=0", "brt.theta_cells=24", "planner.num_samples=512", "output.tensorboard=false", "output.progress=false"]
 
 
 def test_poses_round_trip_through_tum_quaternions():

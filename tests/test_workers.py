@@ -4,7 +4,8 @@ import time
 from safelang.config import compose as compose_config
 from safelang.run import run
 
-FAST = ["map.resolution=0.1", "brt.theta_cells=24", "planner.num_samples=512", "output.tensorboard=false",
+# lighter settings; the (x, y, θ) planner is tests/test_closed_loop.py's and test_heading_geodesic.py's subject
+FAST = ["planner.heading_cells=0", "map.resolution=0.1", "brt.theta_cells=24", "planner.num_samples=512", "output.tensorboard=false",
         "output.progress=false"]
 
 
