@@ -211,27 +211,12 @@ def plan_context(goal, occupied: np.ndarray, spec: MapSpec, radius: float,
                        origin=spec.origin, resolution=spec.resolution)
 
 
-@dataclass
-class HeadingPlan:
-    """The planner's (x, y, θ) view of a published value (:func:`heading_plan`): ``cost`` leads to ``goal``
-    (what it was asked for) when ``goal_reachable``, else to ``waiting_at``, the place nearest the goal that the
-    robot can reach through certified states; ``goal_reachable`` is ``None`` when the robot's own state was not
-    certified (nothing to say)."""
-
-    goal: tuple[float, float]
-    cost: "HeadingCostMap"
-    goal_reachable: bool | None
-    waiting_at: tuple[float, float] | None = None
-
-
-def heading_plan(cfg, values: torch.Tensor | None, grid, level: float, goal, pose=None) -> HeadingPlan | None:
-    """The cost-to-go over (x, y, θ) through the states ``values`` certifies (``V > level``) to the goal region
-    (``sim.goal_tolerance`` around ``goal``), on ``planner.heading_cells`` headings (values interpolated between
-    the value grid's slices; 0: ``None``, the planner keeps the 2D cost-to-go). From ``pose`` (the robot's
-    state) it also tells whether the goal is reachable that way; where it is not, the cost leads instead to the
-    reachable place nearest the goal (a reversed solve from the robot: where it can get to)."""
+def heading_plan(cfg, values: torch.Tensor | None, grid, level: float, goal) -> "HeadingCostMap | None":
+    """The planner's cost-to-go over (x, y, θ) through the states ``values`` certifies (``V > level``) to the
+    goal region (``sim.goal_tolerance`` around ``goal``), on ``planner.heading_cells`` headings (values
+    interpolated between the value grid's slices; 0: ``None``, the planner keeps the position-only cost-to-go)."""
     from solvers.grid import Grid
-    from solvers.heading_geodesic import BIG, HeadingCostMap, heading_cost_to_go
+    from solvers.heading_geodesic import HeadingCostMap, heading_cost_to_go
 
     n = int(cfg["planner"].get("heading_cells", 0) or 0)
     if values is None or n == 0:
@@ -244,34 +229,14 @@ def heading_plan(cfg, values: torch.Tensor | None, grid, level: float, goal, pos
     slices = values.shape[2]
     v = torch.nan_to_num(values, nan=-torch.inf)
     certified = ((1 - a) * v[..., k0 % slices] + a * v[..., (k0 + 1) % slices]).cpu() > level      # (W, H, n)
+    xy = np.stack(np.meshgrid(*[grid.lo[d] + grid.spacing[d] * np.arange(grid.shape[d]) for d in (0, 1)],
+                              indexing="ij"), -1)
+    near = torch.as_tensor(np.hypot(xy[..., 0] - float(goal[0]), xy[..., 1] - float(goal[1]))
+                           <= max(cfg["sim"]["goal_tolerance"], grid.spacing[0]))
+    cost = heading_cost_to_go(certified, near, (grid.spacing[0], grid.spacing[1], 2 * np.pi / n), grid.lo[2],
+                              r["v_min"], r["v_max"], r["w_max"])
     plan_grid = Grid(grid.lo, (grid.hi[0], grid.hi[1], grid.lo[2] + 2 * np.pi), (grid.shape[0], grid.shape[1], n))
-    xy = torch.as_tensor(np.stack(np.meshgrid(*[grid.lo[d] + grid.spacing[d] * np.arange(grid.shape[d]) for d in (0, 1)],
-                                              indexing="ij"), -1))
-    spacing = (grid.spacing[0], grid.spacing[1], 2 * np.pi / n)
-    motion = (r["v_min"], r["v_max"], r["w_max"])
-
-    def cost_to(place, radius: float) -> HeadingCostMap:
-        near = torch.hypot(xy[..., 0] - float(place[0]), xy[..., 1] - float(place[1])) <= max(radius, grid.spacing[0])
-        return HeadingCostMap(heading_cost_to_go(certified, near, spacing, grid.lo[2], *motion), plan_grid, place)
-
-    goal = (float(goal[0]), float(goal[1]))
-    cost = cost_to(goal, cfg["sim"]["goal_tolerance"])
-    if pose is None:
-        return HeadingPlan(goal, cost, None)
-    state = torch.as_tensor(np.asarray(pose, dtype=np.float64), dtype=torch.float32)[None]
-    if bool(cost.finite(state)):
-        return HeadingPlan(goal, cost, True)
-    index, _, _ = plan_grid.stencil(state)                  # the robot's surrounding nodes, certified ones
-    start = torch.zeros(certified.numel(), dtype=torch.bool)
-    start[index.reshape(-1)] = True
-    start = start.reshape(certified.shape) & certified
-    if not start.any():
-        return HeadingPlan(goal, cost, None)                # the robot's own state is not certified
-    reach = (heading_cost_to_go(certified, start, spacing, grid.lo[2], *motion, reverse=True) < BIG).any(-1)
-    d = torch.hypot(xy[..., 0] - goal[0], xy[..., 1] - goal[1]).masked_fill(~reach, float("inf"))
-    i, j = np.unravel_index(int(torch.argmin(d)), d.shape)
-    wait = (float(xy[i, j, 0]), float(xy[i, j, 1]))
-    return HeadingPlan(goal, cost_to(wait, 0.0), False, wait)
+    return HeadingCostMap(cost, plan_grid, (float(goal[0]), float(goal[1])))
 
 
 BLOCKED_BELOW = 0.5

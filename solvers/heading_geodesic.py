@@ -27,7 +27,7 @@ BIG = 1.0e9
 REAL_WEIGHT = 0.5
 """A landing point counts when at least this share of its interpolation weight lies on nodes that reach the
 goal; its cost is then interpolated over those nodes alone (renormalised). Requiring every corner would stop
-the set growing by fractional moves from a small start (a robot's own nodes); any share would let it leak."""
+the set growing by fractional moves through narrow passages; any share would let it leak."""
 
 
 def primitives(n_theta: int, h: float, v_min: float, v_max: float, w_max: float) -> list[tuple[float, float, float, float]]:
@@ -68,16 +68,13 @@ def _shift_kernels(dx: Tensor, dy: Tensor, h: float) -> Tensor:
 
 
 def heading_cost_to_go(certified: Tensor, goal: Tensor, spacing: tuple[float, float, float], theta0: float,
-                       v_min: float, v_max: float, w_max: float, max_iterations: int | None = None,
-                       reverse: bool = False) -> Tensor:
+                       v_min: float, v_max: float, w_max: float, max_iterations: int | None = None) -> Tensor:
     """``(W, H, Θ)`` [m]: the full-speed-equivalent time to reach a ``goal`` node from each node along nodes that
-    are all ``certified``; :data:`BIG` where none reaches it. With ``reverse`` the primitives run backwards
-    (``−v, −ω``: the unicycle is time-reversible), so the result is the time *from* the ``goal`` nodes (taken as
-    ``(W, H)`` or ``(W, H, Θ)`` start nodes) to each node: the set a robot there can reach.
+    are all ``certified``; :data:`BIG` where none reaches it.
 
     Args:
         certified: ``(W, H, Θ)`` bool, the nodes a path may use (the value above the filter's level).
-        goal: ``(W, H)`` bool, the goal region (any heading), or ``(W, H, Θ)`` bool goal nodes.
+        goal: ``(W, H)`` bool, the goal region (any heading).
         spacing: node spacing ``(h, h, 2π/Θ)`` (square cells; θ periodic).
         theta0: the heading of slice 0 [rad].
         v_min, v_max, w_max: the unicycle's speed range [m/s] and turn-rate bound [rad/s].
@@ -87,12 +84,10 @@ def heading_cost_to_go(certified: Tensor, goal: Tensor, spacing: tuple[float, fl
     h = float(spacing[0])
     dtype = torch.float32
     theta = theta0 + torch.arange(n, dtype=torch.float64) * spacing[2]
-    sign = -1.0 if reverse else 1.0
     # each primitive lands at heading k + m (and k + m + 1 with weight a) shifted by slice k's displacement: a
     # "component" is one (landing-slice roll, kernel) pair; a move mixes one or two of them
     rolls, kernels, mix, costs = [], [], [], []
     for move, (v, w, t, cost) in enumerate(primitives(n, h, v_min, v_max, w_max)):
-        v, w = sign * v, sign * w
         kernel = _shift_kernels(*_displacement(theta, v, w, t), h).to(dtype)
         turn = w * t / spacing[2]                      # heading slices turned (fractional)
         m = math.floor(turn + 1e-9)
@@ -110,8 +105,7 @@ def heading_cost_to_go(certified: Tensor, goal: Tensor, spacing: tuple[float, fl
         mixing[move, component] = weight
     step_cost = torch.tensor(costs, dtype=dtype).reshape(M, 1, 1, 1)
     ok = certified.to(torch.bool).permute(2, 0, 1).contiguous()         # (Θ, W, H)
-    goal = goal.to(torch.bool)
-    target = (goal[None].expand(n, W, H) if goal.ndim == 2 else goal.permute(2, 0, 1)) & ok
+    target = goal.to(torch.bool)[None].expand(n, W, H) & ok
     J = torch.full((n, W, H), BIG, dtype=dtype)
     J[target] = 0.0
     iterations = max_iterations or 4 * (W + H + n)

@@ -78,7 +78,7 @@ class Episode:
         self._value_aware = bool(cfg["planner"].get("avoid_value_unsafe", True)) and self.method.filtered and (
             self.method.planner_map == "inferred" or not self.method.language)
         self._safe_headings: np.ndarray | None = None       # (W, H) share of certified headings, published value
-        self._heading: ex.HeadingPlan | None = None         # the planner's (x, y, θ) view of that value
+        self._heading = None                                # the planner's (x, y, θ) cost-to-go of that value
         self._physical = self.predictor.physical_source.occupied
         self._goal = tuple(self.env.goal)
         self.plan_context = self._plan_context(self._physical)
@@ -134,38 +134,32 @@ class Episode:
             detour = ex.path_length(strict, pose, self.radius) - ex.path_length(self.reach_context, pose, self.radius)
             context = strict if detour <= ex.MAX_DETOUR else self.reach_context
         self.waiting_at = None
-        plan = self._heading if self._heading is not None and self._heading.goal == self._goal else None
-        heading = None if plan is None else plan.cost
+        heading = self._heading if self._heading is not None and self._heading.goal == self._goal else None
         if not ex.goal_reachable(self.reach_context, pose, self.radius):
             # no safe path to the goal: wait at the reachable place nearest to it (never wander back)
             self.waiting_at = ex.nearest_reachable(self.reach_context, occupied, self.spec, self.radius, pose, closed)
-            heading = None
+            heading = None                  # solved for the goal, not the waiting place
             if self.waiting_at is not None:
                 context = ex.plan_context(self.waiting_at, occupied, self.spec, self.radius, blocked=closed)
-        elif plan is not None and plan.goal_reachable is False:
-            # the cells hold a path, but no certified sequence of headings reaches the goal (a pocket the robot
-            # cannot turn into): wait at the place nearest the goal it can reach that way
-            self.waiting_at = plan.waiting_at
-            context = ex.plan_context(self.waiting_at, occupied, self.spec, self.radius, blocked=closed)
         if self._value_aware:               # the planner's ``value`` term reads the value in force
             context = dataclasses.replace(context, value=self.backend.value, value_level=self.filter.level,
                                           heading_cost=heading)
         return context
 
-    def _value_published(self, heading_plan: ex.HeadingPlan | None = None) -> None:
+    def _value_published(self, heading_cost=None) -> None:
         """Re-plan with the share of headings the new value certifies per cell (``V > filter.level``) and the
-        cost-to-go over (x, y, θ) through the states it certifies (``heading_plan``, solved with it)."""
+        cost-to-go over (x, y, θ) through the states it certifies (``heading_cost``, solved with it)."""
         if not self._value_aware or self.backend.values is None:
             return
         self._safe_headings = ex.safe_headings(self.backend.values, self.filter.level)
-        self._heading = heading_plan
+        self._heading = heading_cost
         self.plan_context = self._plan_context(self._physical)
 
-    def _solve(self, margin: torch.Tensor, goal, pose) -> tuple:
-        """The worker's job: the value of ``margin`` and, for a value-aware planner, its (x, y, θ) plan to
-        ``goal`` from ``pose`` — both off the loop's thread under the realtime clock."""
+    def _solve(self, margin: torch.Tensor, goal) -> tuple:
+        """The worker's job: the value of ``margin`` and, for a value-aware planner, its (x, y, θ) cost-to-go
+        to ``goal`` — both off the loop's thread under the realtime clock."""
         update = self.backend.compute(margin)
-        plan = ex.heading_plan(self.cfg, update.values, self.backend.grid, self.filter.level, goal, pose) \
+        plan = ex.heading_plan(self.cfg, update.values, self.backend.grid, self.filter.level, goal) \
             if self._value_aware else None
         return update, plan
 
@@ -186,9 +180,7 @@ class Episode:
 
     def _check_reachable(self, t: float) -> None:
         """Log (and keep for results.json) when the planner's map stops or starts to hold a path to the goal."""
-        plan = self._heading if self._heading is not None and self._heading.goal == self._goal else None
-        now = ex.goal_reachable(self.reach_context, self.env.pose, self.radius) and not (
-            plan is not None and plan.goal_reachable is False)
+        now = ex.goal_reachable(self.reach_context, self.env.pose, self.radius)
         if now != self.goal_reachable:
             wait = None if now or self.waiting_at is None else [round(v, 2) for v in self.waiting_at]
             self.reachability.append({"t": t, "goal_reachable": now, "waiting_at": wait})
@@ -209,7 +201,7 @@ class Episode:
             report = self.backend.update(self._margin(self.failure))
             self.log["brt_update_s"].append(report.seconds)
             self._value_published(ex.heading_plan(self.cfg, self.backend.values, self.backend.grid, self.filter.level,
-                                                  self.env.goal, self.env.pose) if self._value_aware and report.ok else None)
+                                                  self.env.goal) if self._value_aware and report.ok else None)
 
     def _request_brt(self, t: float) -> None:
         """Ask for the value of the latest F̂; meanwhile the queries respect it (``backend.expect``)."""
@@ -223,7 +215,7 @@ class Episode:
         self.brt_pending = False
         self._brt_version = len(self._failure_times) - 1
         with self._timed("value_updates"):
-            self.brt_worker.submit(t, self._solve, margin, tuple(self.env.goal), self.env.pose.copy())
+            self.brt_worker.submit(t, self._solve, margin, tuple(self.env.goal))
 
     def staleness(self, t: float) -> float:
         """How long the value in force has been older than the failure set [s] (0 when it is current or
