@@ -53,8 +53,11 @@ def test_the_node_drives_the_robot_behind_ros_to_the_goal_around_a_spoken_constr
         assert (tmp_path / "node" / name).is_file()
     sim = run(compose("config=hardware", "sim.max_time=0.5", "output.tensorboard=false"), tmp_path / "sim")
     assert set(r) == set(sim), set(r) ^ set(sim)
-    last = received(log)[-1]
-    assert last[1] == 0 and last[2] == 0                  # the robot was left standing
+    c = received(log)
+    assert c[-1, 1] == 0 and c[-1, 2] == 0                # the robot was left standing
+    before = c[c[:, 0] < r["clock_started_unix"]]        # start-up: no value yet, the watchdog's stops
+    assert len(before) > 5 and not np.abs(before[:, 1:]).any()
+    assert r["faults"][0]["fault"].startswith("starting up") and r["faults"][1]["fault"] is None
 
 
 def test_bad_or_stale_data_stops_the_robot_until_it_is_fresh_again_and_a_dead_master_ends_the_run(world, tmp_path):

@@ -111,7 +111,7 @@ class RosEnv(EnvBase):
         self.image_size: tuple[int, int] | None = None
         self.base_from_camera = None if settings.base_from_camera is None else np.asarray(settings.base_from_camera, float)
         self.goal = None if settings.goal is None else (float(settings.goal[0]), float(settings.goal[1]))
-        self.fault: str | None = "starting up"
+        self.fault: str | None = None
         self.faults: list[dict] = []
         self._last_sent = -math.inf                          # wall time of the loop's last action
         self._master_lost = False
@@ -121,6 +121,7 @@ class RosEnv(EnvBase):
         self._tick = 0
         self._last_maps = -math.inf
         self.t = 0.0
+        self._set_fault("starting up: no value function yet (the watchdog sends the stop)")
         self._connect()
         self._wait_ready()
 
