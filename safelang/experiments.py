@@ -14,6 +14,7 @@ The paper's four methods are the four ``configs/method/*.yaml``:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -33,6 +34,10 @@ from solvers.dynamics import Unicycle3D
 from solvers.geodesic import cost_to_go, path_length as geodesic_path_length, reachable
 from solvers.grid import signed_distance
 from solvers.mppi import MPPI
+
+if TYPE_CHECKING:
+    from safelang.runtime.workers import Worker
+    from solvers.heading_geodesic import HeadingCostMap
 
 PLANNER_MAPS = ("inferred", "slam")
 ENVS = ("sim", "sequence", "ros")

@@ -20,7 +20,6 @@ from safelang.env import Env
 from safelang.maps import area_ratio, iou, rasterize
 from safelang.metrics import GroundTruthCheck, summarize
 from safelang.perception.predictor import grow
-from safelang.runtime.workers import Worker
 from safelang.telemetry import RunWriter, detections_image, map_image, plot_run
 
 log = logging.getLogger(__name__)

@@ -18,12 +18,12 @@ import math
 import os
 from pathlib import Path
 
-import cv2
 import numpy as np
 import yaml
 
 from safelang.maps import MapSpec
 from safelang.ros import convert as cv
+from safelang.sequence.env import base_pose
 from safelang.sequence.tum import MAX_ASSOCIATION_S, FrameRecord, SequenceWriter, quaternion_from_matrix
 
 META_TOPIC = "/safelang/sequence"           # std_msgs/String: the recording's sequence.yaml
@@ -39,12 +39,6 @@ def is_bag(path: str | Path) -> bool:
 
 def _seconds(stamp) -> float:
     return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
-
-
-def _matrix(t, q) -> np.ndarray:
-    from safelang.sequence.tum import matrix_from_pose
-
-    return matrix_from_pose(np.array([t.x, t.y, t.z]), np.array([q.x, q.y, q.z, q.w]))
 
 
 # --- in ------------------------------------------------------------------------------------------------------
@@ -117,9 +111,9 @@ class BagReader:
                 state["meta"] = yaml.safe_load(msg.data) or {}
             elif topic in ("/tf", "/tf_static"):
                 for tf in msg.transforms:
-                    m = _matrix(tf.transform.translation, tf.transform.rotation)
+                    m = cv.transform_matrix(tf.transform)
                     if pose_source == "tf" and (tf.header.frame_id, tf.child_frame_id) == (frames["map"], frames["base"]):
-                        poses.append((_seconds(tf.header.stamp), _planar(m)))
+                        poses.append((_seconds(tf.header.stamp), base_pose(m, np.eye(4))))
                     mounts[(tf.header.frame_id, tf.child_frame_id)] = m
             elif topic == t["pose"]:
                 try:
@@ -221,10 +215,6 @@ class BagReader:
             raise ValueError(f"{self.bag}: no colour/depth pair with matching stamps within a pose's time range")
 
 
-def _planar(m: np.ndarray) -> np.ndarray:
-    return np.array([m[0, 3], m[1, 3], math.atan2(m[1, 0], m[0, 0])])
-
-
 # --- out -----------------------------------------------------------------------------------------------------
 class BagWriter:
     """Writes a simulator recording as a ROS 1 bag (``fmt='rosbag1'``, the file ``path``) or a ROS 2 bag
@@ -296,8 +286,6 @@ class BagWriter:
         self._put(META_TOPIC, "std_msgs/msg/String", 0.0, {"data": yaml.safe_dump(self.meta, sort_keys=False)})
 
     def write(self, frame: FrameRecord) -> None:
-        from safelang.sequence.env import base_pose
-
         t, cam = frame.t, "camera_color_optical_frame"
         pose = base_pose(np.asarray(frame.world_from_camera), self.mount)
         self._put(self.topics["pose"], "nav_msgs/msg/Odometry", t, {
