@@ -84,7 +84,7 @@ def main() -> None:
     ap.add_argument("--json", default="benchmarks/results/box_regions.json")
     args = ap.parse_args()
     cfg = compose(f"config={args.config}")
-    need = 2 * (ex.robot_radius(cfg) + cfg["filter"]["level"])
+    need = 2 * (ex.robot_radius(cfg) + ex.filter_level(cfg))
     rows = [drive_and_project(cfg, region, tau) for region in ("box", "mask") for tau in args.tau]
     print(f"{args.config}: the robot needs {need:.2f} m of free width to pass at the filter's level "
           f"(2 x (radius {ex.robot_radius(cfg):.2f} + level {cfg['filter']['level']:.2f}))\n")

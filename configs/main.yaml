@@ -6,6 +6,9 @@ defaults:
   - brt: grid                # the value-function backend
   - detector: semantic       # semantic (simulation) | owlv2
   - planner: mppi           # mppi (ours: cost-to-go, tube-aware) | paper (the paper's Euclidean-goal MPPI)
+  - base: config             # the robot's base: config (the experiment's own: ideal in simulation, the Kobuki on
+                             # config=hardware) | ideal (exact pose, instant actuation) | kobuki (delay, acceleration
+                             # limits, pose error, the LoCoBot's speeds)
   - _self_
 
 seed: 0

@@ -123,6 +123,9 @@ SCHEMA: dict[str, Rule] = {
     "output.tensorboard": FLAG, "output.profile": FLAG, "output.progress": FLAG,
     "robot.v_min": number(), "robot.v_max": number(), "robot.w_max": number(0), "robot.d_max": number(0),
     "robot.radius": positive(optional=True),
+    "robot.delay_s": number(0, hi=1.0, required=False), "robot.pose_error_m": number(0, hi=0.5, required=False),
+    "robot.heading_error_rad": number(0, hi=0.5, required=False),
+    "robot.accel_limits": Rule("pair", 0, strict=True, optional=True, required=False),
     "sim.dt": positive(), "sim.max_time": positive(), "sim.goal_tolerance": number(0), "sim.tilt": number(),
     "sim.stop_on_collision": FLAG, "sim.disturbance": choice(ex.SIM_DISTURBANCES),
     "sim.camera": choice(sorted(CAMERAS)),
@@ -136,7 +139,7 @@ SCHEMA: dict[str, Rule] = {
     "language.encoder": Rule("text", optional=True, required=False),
     "latency.clock": choice(CLOCKS), "latency.detector": number(0), "latency.brt": number(0),
     "latency.timeout": positive(optional=True),
-    "filter.mode": choice(MODES), "filter.level": positive(), "filter.reserve": number(0, required=False),
+    "filter.mode": choice(MODES), "filter.level": Rule("level"), "filter.reserve": number(0, required=False),
     "filter.substeps": integer(2, required=False), "filter.candidates": integer(2, required=False),
     "planner.name": Rule("text", required=False), "planner.num_samples": integer(1), "planner.horizon": integer(1), "planner.temperature": positive(),
     "planner.control_cost": number(0), "planner.noise_sigma": Rule("pair", 0, strict=True),
@@ -293,6 +296,7 @@ def _check(cfg, key: str, rule: Rule, value) -> None:
     special = {"device": lambda: _device(cfg), "scene": lambda: None if _get(cfg, "env.name") == "sequence" else _scene(cfg),
                "commands": lambda: _commands(value), "costs": lambda: _costs(value),
                "transform": lambda: _transform(key, value),
+               "level": lambda: None if value == "auto" else positive().check(key, value),
                "dataclass": lambda: _dataclass_fields(key, value, SolverSettings if key == "brt.settings" else TrainSettings)}
     if rule.kind in special:
         special[rule.kind]()
@@ -406,7 +410,7 @@ def _filter(cfg) -> None:
         minimum = ex.filter_minimum_level(cfg)
     except ValueError as e:
         raise ConfigError(f"robot.radius={ex.robot_radius(cfg)!r}: {e}") from None
-    if cfg["filter"]["level"] < minimum:
+    if cfg["filter"]["level"] != "auto" and cfg["filter"]["level"] < minimum:
         raise ConfigError(f"filter.level={cfg['filter']['level']!r}: below the sound minimum {minimum:.3f} m for "
-                          f"sim.dt={cfg['sim']['dt']}, map.resolution={cfg['map']['resolution']}, robot speeds and "
-                          f"disturbance (README, 'Safety as deployed')")
+                          f"sim.dt={cfg['sim']['dt']}, map.resolution={cfg['map']['resolution']}, robot speeds, "
+                          f"disturbance, delay, acceleration limits and pose error (README, 'Safety as deployed')")

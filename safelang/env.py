@@ -58,6 +58,8 @@ class Env(Protocol):
         goal: the planner's goal (x, y) [m].
         dt: the control period [s].
         pose: the current pose ``(3,)``; ``t`` the current time [s].
+        measured_pose: the pose ``(3,)`` the robot's localiser reports, what the planner and the filter see (a
+            simulator's with its pose error; where the true pose is not known, :attr:`pose` itself).
         closed_loop: ``True`` when :meth:`step` applies the action (a simulator, a robot); ``False`` for a
             replay, where the loop's actions are only logged.
         done: a replay has no more data (always ``False`` for a live environment).
@@ -80,6 +82,8 @@ class Env(Protocol):
     live: bool
     fault: str | None
 
+    @property
+    def measured_pose(self) -> np.ndarray: ...
     @property
     def done(self) -> bool: ...
     def reset(self, seed: int | None = 0) -> Observation: ...
@@ -108,6 +112,11 @@ class EnvBase:
     fault: str | None = None
     faults: tuple = ()
     started_unix: float | None = None       # a live environment's wall clock at t = 0 (Unix time [s])
+
+    @property
+    def measured_pose(self) -> np.ndarray:
+        """The pose as measured: :attr:`pose` (only a simulator knows a truth to differ from)."""
+        return self.pose
 
     def take_commands(self) -> list[str]:
         return []

@@ -13,6 +13,8 @@ The paper's four methods are the four ``configs/method/*.yaml``:
 """
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -28,6 +30,7 @@ from safelang.perception.predictor import ConstraintPredictor
 from safelang.safety.backends import GridBackend, NeuralBackend, ValueBackend
 from safelang.safety.backends.cache import ValueCache
 from safelang.safety.filter import HoldCheck, SafetyFilter, discretisation_error
+from safelang.safety.imperfections import Imperfections
 from safelang.sim.robot import ROBOT_RADIUS
 from solvers.costs import PlanContext, build_cost, cost_map
 from solvers.dynamics import Unicycle3D
@@ -110,7 +113,7 @@ def make_env(cfg) -> Env:
     return SimEnv(cfg["scene"], camera=s["camera"], dt=s["dt"], v_min=r["v_min"], v_max=r["v_max"],
                   w_max=r["w_max"], d_max=r["d_max"], disturbance="none" if s["disturbance"] == "adversarial"
                   else s["disturbance"], tilt=s["tilt"], render=False, radius=robot_radius(cfg),
-                  resolution=cfg["map"]["resolution"])
+                  resolution=cfg["map"]["resolution"], imperfections=imperfections(cfg))
 
 
 def make_detector(cfg):
@@ -162,11 +165,11 @@ def make_backend(cfg, spec: MapSpec) -> ValueBackend:
     hold = hold_check(cfg) if sampled.get("enabled", True) else None
     if b["backend"] == "grid":
         cache = ValueCache(b["cache"]) if b.get("cache") else None
-        return GridBackend(reach_dynamics(cfg), grid, hold=hold, level=cfg["filter"]["level"],
+        return GridBackend(reach_dynamics(cfg), grid, hold=hold, level=filter_level(cfg),
                            correction_band=float(sampled.get("band", 0.3)), cache=cache, **dict(b["settings"]))
     return NeuralBackend(reach_dynamics(cfg), grid, dict(b["network"]), dict(b["training"]), dict(b["finetune"]),
                          dict(b["calibration"]), seed=int(cfg["seed"]), checkpoint=b.get("checkpoint"), hold=hold,
-                         level=cfg["filter"]["level"], correction_band=float(sampled.get("band", float("inf"))))
+                         level=filter_level(cfg), correction_band=float(sampled.get("band", float("inf"))))
 
 
 def true_failure_backend(cfg):
@@ -303,7 +306,13 @@ def margin_error(cfg) -> float:
 
 def hold_check(cfg) -> HoldCheck:
     """The tests of a held action at the config's control period (:class:`~safelang.safety.filter.HoldCheck`)."""
-    return HoldCheck(reach_dynamics(cfg), cfg["sim"]["dt"], int(cfg["filter"].get("substeps", 8)), margin_error(cfg))
+    return HoldCheck(reach_dynamics(cfg), cfg["sim"]["dt"], int(cfg["filter"].get("substeps", 8)), margin_error(cfg),
+                     imperfections(cfg))
+
+
+def imperfections(cfg) -> Imperfections:
+    """The configured base's delay, acceleration limits and pose error bounds (``robot.*``; ideal when unset)."""
+    return Imperfections.of(cfg["robot"])
 
 
 def filter_minimum_level(cfg) -> float:
@@ -311,12 +320,24 @@ def filter_minimum_level(cfg) -> float:
     return hold_check(cfg).minimum_level
 
 
+AUTO_LEVEL_MARGIN = 0.02     # m above the sound minimum that ``filter.level: auto`` keeps (rounded up to the cm)
+
+
+def filter_level(cfg) -> float:
+    """``filter.level`` [m]; ``auto``: the sound minimum plus :data:`AUTO_LEVEL_MARGIN`, up to the next cm."""
+    level = cfg["filter"]["level"]
+    if level == "auto":
+        return math.ceil(round((filter_minimum_level(cfg) + AUTO_LEVEL_MARGIN) * 100, 6)) / 100
+    return float(level)
+
+
 def make_filter(cfg, backend: ValueBackend) -> SafetyFilter:
     """The sampled-data filter at the config's control period, with the margin's discretisation error."""
     f = cfg["filter"]
-    return SafetyFilter(backend, backend.dynamics, level=f["level"], mode=f["mode"], dt=cfg["sim"]["dt"],
+    return SafetyFilter(backend, backend.dynamics, level=filter_level(cfg), mode=f["mode"], dt=cfg["sim"]["dt"],
                         margin_error=margin_error(cfg), candidates=int(f.get("candidates", 11)),
-                        substeps=int(f.get("substeps", 8)), reserve=float(f.get("reserve", 0.02)))
+                        substeps=int(f.get("substeps", 8)), reserve=float(f.get("reserve", 0.02)),
+                        imperfections=imperfections(cfg))
 
 
 @dataclass

@@ -127,7 +127,7 @@ class Episode:
         closed = None if shares is None else shares == 0
         self.reach_context = ex.plan_context(self.env.goal, occupied, self.spec, self.radius, blocked=closed)
         context = self.reach_context
-        pose = self.env.pose
+        pose = self.env.measured_pose
         if shares is not None and (shares < ex.BLOCKED_BELOW).any():
             strict = ex.plan_context(self.env.goal, occupied, self.spec, self.radius, blocked=shares < ex.BLOCKED_BELOW)
             detour = ex.path_length(strict, pose, self.radius) - ex.path_length(self.reach_context, pose, self.radius)
@@ -179,7 +179,7 @@ class Episode:
 
     def _check_reachable(self, t: float) -> None:
         """Log (and keep for results.json) when the planner's map stops or starts to hold a path to the goal."""
-        now = ex.goal_reachable(self.reach_context, self.env.pose, self.radius)
+        now = ex.goal_reachable(self.reach_context, self.env.measured_pose, self.radius)
         if now != self.goal_reachable:
             wait = None if now or self.waiting_at is None else [round(v, 2) for v in self.waiting_at]
             self.reachability.append({"t": t, "goal_reachable": now, "waiting_at": wait})
@@ -341,7 +341,7 @@ class Episode:
                     self._poll_workers(t, step, writer)
                     if self.perceives and step % perceive_every == 0:
                         self._perceive(t)
-                    state = torch.tensor(env.pose, dtype=torch.float32)
+                    state = torch.tensor(env.measured_pose, dtype=torch.float32)   # what the robot knows
                     start = time.perf_counter()
                     with self._timed("planner"):
                         a_nom = self.planner.command(state, self.plan_context).cpu()

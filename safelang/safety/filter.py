@@ -39,6 +39,7 @@ import torch
 from torch import Tensor
 
 from safelang.safety.exit import ExitPlanner
+from safelang.safety.imperfections import Imperfections, drive, next_period, velocity_after
 from solvers.dynamics import Unicycle3D
 
 
@@ -72,49 +73,161 @@ def contact_threshold(dynamics: Unicycle3D, dt: float, substeps: int, margin_err
     return margin_error + (fast + dist) * dt / (2 * substeps)
 
 
-def minimum_level(dynamics: Unicycle3D, dt: float, substeps: int, margin_error: float) -> float:
-    """The smallest sound ``level`` [m]: from any state with ``V > level`` (so ``g > level``) the slowest
-    straight action passes (A). The interpolated margin is √2-Lipschitz, hence the √2 on the motion."""
-    slow, _, dist = _speed_bounds(dynamics, dt)
-    return contact_threshold(dynamics, dt, substeps, margin_error) + (math.sqrt(2) * slow + dist) * dt
+def position_error(dynamics: Unicycle3D, imperfections: Imperfections, t: float, chord: float, dt: float,
+                   substeps: int) -> float:
+    """How far [m] the true position ``t`` s ahead can be from the predicted one whose straight-line distance
+    from the measured position is ``chord``: the pose error (the heading error turns the predicted path about
+    its start, which moves a point ``chord`` away by at most ``heading_error · chord``), the disturbance's
+    reach and the ramp integration's error."""
+    _, fast, _ = _speed_bounds(dynamics, dt)
+    imp = imperfections
+    steps = substeps * max(1, int(math.ceil(t / dt - 1e-9)))
+    return (imp.pose_error_m + imp.heading_error_rad * chord + math.hypot(*dynamics.disturbance_reach(t))
+            + imp.integration_error(t, fast, steps))
+
+
+def minimum_level(dynamics: Unicycle3D, dt: float, substeps: int, margin_error: float,
+                  imperfections: Imperfections = Imperfections()) -> float:
+    """The smallest sound ``level`` [m]: whenever the true state where the next command starts to act has
+    ``V > level`` (so ``g > level``), the command "slowest speed, straight" passes (A) at the next tick.
+
+    The prediction from the next measurement lands within ``E(D)`` of that state (:func:`position_error`
+    after the delay ``D``), the brake's ramped arc stays within its braking distance of its start, the
+    interpolated margin is √2-Lipschitz, and (A) subtracts ``E`` at ``D + dt`` from the margin, so
+    ``level ≥ threshold + √2 (E(D) + brake) + E(D + dt)``. For the ideal robot ``E(0) = 0``, the brake is the
+    slowest speed held for ``dt`` and ``E(dt)`` the disturbance's reach."""
+    slow, fast, _ = _speed_bounds(dynamics, dt)
+    delay = imperfections.delay_s
+    before = position_error(dynamics, imperfections, delay, fast * delay, dt, substeps)
+    after = position_error(dynamics, imperfections, delay + dt, fast * (delay + dt), dt, substeps)
+    return (contact_threshold(dynamics, dt, substeps, margin_error)
+            + math.sqrt(2) * (before + imperfections.brake_distance(slow, fast, dt)) + after)
+
+
+TAIL_SAMPLES = 4        # samples per period of the brake tail (HoldCheck.brake_tail)
 
 
 class HoldCheck:
-    """The two tests of a held action (module docstring), independent of where ``g`` and ``V`` come from.
+    """The two tests of a command (module docstring), independent of where ``g`` and ``V`` come from.
+
+    With a real base (:class:`~safelang.safety.imperfections.Imperfections`) the command acts ``delay`` s
+    after it is issued, from the state the commands already in the pipe drive the robot to (:meth:`predict`),
+    through the ramp from the velocity it has then; the tests then run on that ramped arc, each sample's margin
+    less how far the true state can be from it (:func:`position_error`), the successor's value at the corners
+    of that box and of the heading error.
 
     Args:
         dynamics: the model (:class:`~solvers.dynamics.Unicycle3D`: ``hold`` and ``disturbance_reach``).
         dt: the control period the action is held for [s].
         substeps: samples of each held arc for test (A).
         margin_error: the margin's :func:`discretisation_error` [m].
+        imperfections: the base's delay, acceleration limits and pose error bounds (default: ideal).
     """
 
-    def __init__(self, dynamics: Unicycle3D, dt: float, substeps: int = 8, margin_error: float = 0.0) -> None:
+    def __init__(self, dynamics: Unicycle3D, dt: float, substeps: int = 8, margin_error: float = 0.0,
+                 imperfections: Imperfections = Imperfections()) -> None:
         if not dt > 0 or substeps < 1:
             raise ValueError(f"a held action needs dt > 0 and substeps >= 1, got dt={dt}, substeps={substeps}")
-        self.dynamics, self.dt = dynamics, float(dt)
+        self.dynamics, self.dt, self.substeps, self.imperfections = dynamics, float(dt), int(substeps), imperfections
         self.threshold = contact_threshold(dynamics, dt, substeps, margin_error)
-        self.minimum_level = minimum_level(dynamics, dt, substeps, margin_error)
+        self.minimum_level = minimum_level(dynamics, dt, substeps, margin_error, imperfections)
+        self.pipe = imperfections.pipe(self.dt)                 # (commands in the pipe, the oldest's time left)
+        self.delay = imperfections.delay_s
         self.times = dt * torch.arange(1, substeps + 1, dtype=torch.float32) / substeps
-        self._reach = torch.tensor([math.hypot(*dynamics.disturbance_reach(float(t))) for t in self.times])
-        rx, ry, _ = dynamics.disturbance_reach(dt)
-        self.corners = torch.tensor([[sx * rx, sy * ry, 0.0] for sx in (-1, 1) for sy in (-1, 1)])
+        ahead = [self.delay + float(t) for t in self.times]      # when the samples happen, from now [s]
+        # the part of E that does not depend on the path: pose error + disturbance reach + integration error
+        self._reach = torch.tensor([position_error(dynamics, imperfections, t, 0.0, dt, substeps) for t in ahead])
+        self._heading = imperfections.heading_error_rad
+        rx, ry, _ = dynamics.disturbance_reach(ahead[-1])     # the successor's disturbance box, exactly
+        self._box = torch.tensor([rx, ry])
+        self._pose_part = float(self._reach[-1]) - math.hypot(rx, ry)   # the rest of E there (a disc)
+        self._signs = torch.tensor([[sx, sy, 0.0] for sx in (-1, 1) for sy in (-1, 1)])
+        # the disturbance's box over one hold: the sampled-data correction's recursion (the pose error and the
+        # delay's reach do not accumulate from hold to hold, so they stay out of it)
+        hx, hy, _ = dynamics.disturbance_reach(self.dt)
+        self.corners = self._signs * torch.tensor([hx, hy, 0.0])
+        self._corner_heading = [0.0] if self._heading == 0 else [-self._heading, 0.0, self._heading]
+        self._ramped = imperfections.accel_limits is not None
+        # the brake tail (a base with acceleration limits): after the hold, the fallback command until the
+        # velocity has ramped to it from anywhere, sampled TAIL_SAMPLES times a period
+        slow, fast, dist = _speed_bounds(dynamics, dt)
+        self.tail_periods = 0
+        if self._ramped:
+            a_v, a_w = imperfections.accel_limits
+            ramp = max((fast - slow) / a_v, dynamics.w_max / a_w)
+            self.tail_periods = max(1, int(math.ceil(ramp / self.dt - 1e-9)))
+            n = self.tail_periods * TAIL_SAMPLES
+            self._tail_times = [self.dt * (j + 1) / TAIL_SAMPLES for j in range(n)]
+            after = [self.delay + self.dt + x for x in self._tail_times]
+            self._tail_reach = torch.tensor([position_error(dynamics, imperfections, x, 0.0, dt, substeps) for x in after])
+            self._tail_threshold = margin_error + (fast + dist) * dt / (2 * TAIL_SAMPLES)
 
-    def arc(self, s: Tensor, actions: Tensor) -> Tensor:
-        """The held arcs ``(B, C, J, 3)`` of actions ``(B, C, 2)`` from states ``(B, 3)`` at the sample times
-        (the last one is the successor, at ``dt``)."""
-        return self.dynamics.hold(s[:, None, :].expand(*actions.shape[:-1], s.shape[-1]), actions,
-                                  self.times.to(s))
+    @property
+    def stateful(self) -> bool:
+        """The decision depends on the commands already issued (a delay or a ramp)."""
+        return self.pipe[0] > 0 or self._ramped
 
-    def contact(self, margin, arc: Tensor) -> Tensor:
-        """Test (A)'s bound ``(B, C)`` [m] on held arcs: the smallest ``g(arc(t_j)) − ‖reach(t_j)‖`` over the
-        hold (compare with :attr:`threshold`); NaN is ``-inf``."""
-        return _no_nan((margin(arc) - self._reach.to(arc)).amin(-1))
+    def predict(self, s: Tensor, velocity: Tensor, pending: Tensor) -> tuple[Tensor, Tensor]:
+        """``(state, velocity)`` ``(B, 3)``, ``(B, 2)`` when the next command starts to act: from states ``s``
+        and executed velocities ``velocity`` through the ``pending`` commands ``(B, m, 2)``."""
+        m, first = self.pipe
+        if m == 0:
+            return s, velocity
+        ends, w = drive(s, velocity, pending.to(s), [first] + [self.dt] * (m - 1), [self.delay],
+                        self.imperfections.accel(s), substeps=self.substeps * m)
+        return ends[:, 0], w
 
-    def successor(self, value, arc: Tensor) -> Tensor:
+    def arc(self, s: Tensor, actions: Tensor, velocity: Tensor | None = None) -> Tensor:
+        """The held arcs ``(B, C, J, 3)`` of actions ``(B, C, 2)`` from (predicted) states ``(B, 3)`` at the sample
+        times (the last one is the successor, at ``dt``), ramped from ``velocity`` ``(B, 2)`` where the base
+        has acceleration limits."""
+        s = s[:, None, :].expand(*actions.shape[:-1], s.shape[-1])
+        if not self._ramped or velocity is None:
+            return self.dynamics.hold(s, actions, self.times.to(s))
+        w0 = velocity[:, None, :].expand_as(actions).to(s)
+        return drive(s, w0, actions[..., None, :], [self.dt], [float(t) for t in self.times],
+                     self.imperfections.accel(s), substeps=1)[0]
+
+    def _error(self, arc: Tensor, origin: Tensor | None) -> Tensor:
+        """``E`` ``(B, C, J)`` at the arc's samples: the fixed part plus the heading error times the chord."""
+        e = self._reach.to(arc)
+        if self._heading == 0 or origin is None:
+            return e.expand(arc.shape[:-1])
+        chord = torch.linalg.vector_norm(arc[..., :2] - origin[:, None, None, :2].to(arc), dim=-1)
+        return e + self._heading * chord
+
+    def contact(self, margin, arc: Tensor, origin: Tensor | None = None) -> Tensor:
+        """Test (A)'s bound ``(B, C)`` [m] on held arcs: the smallest ``g(arc(t_j)) − E(t_j)`` over the
+        hold (compare with :attr:`threshold`); ``origin`` ``(B, 3)`` is the measured pose; NaN is ``-inf``."""
+        return _no_nan((margin(arc) - self._error(arc, origin)).amin(-1))
+
+    def brake_tail(self, margin, arc: Tensor, actions: Tensor, velocity: Tensor, origin: Tensor | None = None,
+                   fallback: Tensor | None = None) -> Tensor:
+        """Test (A) continued past the hold on a base with acceleration limits ``(B, C)`` [m]: from each arc's
+        successor, the ``fallback`` command until the velocity has ramped to it; its smallest
+        ``g − E`` less the tail's sample-spacing threshold, plus :attr:`threshold` (compare with it)."""
+        accel = self.imperfections.accel(arc)
+        w_end = velocity_after(velocity[:, None, :].to(arc), actions.to(arc), accel, self.dt)     # (B, C, 2)
+        brake = fallback.to(arc).expand(*actions.shape[:-1], 1, 2)
+        tail = drive(arc[..., -1, :], w_end, brake, [self.dt * self.tail_periods], self._tail_times, accel)[0]
+        e = self._tail_reach.to(arc)
+        if self._heading and origin is not None:
+            e = e + self._heading * torch.linalg.vector_norm(tail[..., :2] - origin[:, None, None, :2].to(arc), dim=-1)
+        return _no_nan((margin(tail) - e).amin(-1)) - self._tail_threshold + self.threshold
+
+    def successor(self, value, arc: Tensor, origin: Tensor | None = None) -> Tensor:
         """Test (B)'s bound ``(B, C)`` [m] on held arcs: the smallest value at the corners of the successor's
-        disturbance box (compare with the level); NaN is ``-inf``."""
-        return _no_nan(value(arc[..., -1, None, :] + self.corners.to(arc)).amin(-1))
+        uncertainty box (disturbance reach and pose error; ± the heading error); NaN is ``-inf``."""
+        end = arc[..., -1, :]
+        disc = self._pose_part + (0.0 if self._heading == 0 or origin is None else self._heading * torch.linalg.vector_norm(
+            end[..., :2] - origin[:, None, :2].to(arc), dim=-1))
+        half = self._box.to(arc) + torch.as_tensor(disc, dtype=arc.dtype, device=arc.device)[..., None]  # (B, C, 2)|(2,)
+        corners = self._signs.to(arc) * torch.nn.functional.pad(half, (0, 1))[..., None, :]   # (..., 4, 3)
+        if len(self._corner_heading) > 1:
+            turn = torch.nn.functional.pad(torch.tensor(self._corner_heading, dtype=arc.dtype, device=arc.device)[:, None],
+                                           (2, 0))                                           # (3, 3)
+            corners = (corners[..., :, None, :] + turn).flatten(-3, -2)                     # (..., 12, 3)
+        return _no_nan(value(end[..., None, :] + corners).amin(-1))
 
     def bang_bang_actions(self) -> Tensor:
         """``(6, 2)``: slowest and fastest speed × full left, straight, full right."""
@@ -139,6 +252,11 @@ MODES = ("switch", "closest")        # see the module docstring
 class SafetyFilter:
     """Shields a nominal action with a value backend (``ready``, ``value``, ``margin``, ``gradient``).
 
+    One call per control period with the measured pose and the nominal action; on a real base the filter keeps
+    what the decision needs — the commands issued but not yet acting, the executed velocity they imply — one
+    history per robot of the batch (:meth:`reset` forgets it: the robot at rest, the pipe full of
+    :meth:`fallback` commands).
+
     Args:
         backend: the value function source; ``margin(s)`` is the interpolated failure margin in force.
         dynamics: the model (:class:`~solvers.dynamics.Unicycle3D`: ``hold`` and ``disturbance_reach``).
@@ -149,23 +267,33 @@ class SafetyFilter:
         candidates: lattice values per control dimension searched when the nominal action is rejected.
         substeps: samples of each held arc for test (A).
         reserve: how far above the level ``closest`` keeps the successor when it can [m].
+        imperfections: the base's delay, acceleration limits and pose error bounds (default: the ideal robot).
     """
 
     def __init__(self, backend, dynamics: Unicycle3D, level: float = 0.1, mode: str = "switch", dt: float = 0.1,
-                 margin_error: float = 0.0, candidates: int = 11, substeps: int = 8, reserve: float = 0.02) -> None:
+                 margin_error: float = 0.0, candidates: int = 11, substeps: int = 8, reserve: float = 0.02,
+                 imperfections: Imperfections = Imperfections()) -> None:
         if mode not in MODES:
             raise ValueError(f"filter mode must be one of {', '.join(MODES)}, got {mode!r}")
         self.backend, self.dynamics, self.level, self.mode, self.dt = backend, dynamics, float(level), mode, float(dt)
-        self.reserve = float(reserve)
-        self.check = HoldCheck(dynamics, dt, substeps, margin_error)
+        self.reserve, self.imperfections = float(reserve), imperfections
+        self.check = HoldCheck(dynamics, dt, substeps, margin_error, imperfections)
         self.threshold, self.minimum_level = self.check.threshold, self.check.minimum_level
         if self.level < self.minimum_level:
             raise ValueError(f"filter level {self.level:.3f} m is below the sound minimum {self.minimum_level:.3f} m "
-                             f"for dt={dt} s and a margin error of {margin_error:.3f} m")
+                             f"for dt={dt} s, a margin error of {margin_error:.3f} m"
+                             + ("" if imperfections.ideal else f" and {imperfections}"))
         lo, hi = dynamics.control_lo.float(), dynamics.control_hi.float()
         axes = [torch.linspace(float(l), float(h), candidates) for l, h in zip(lo, hi)]
         self._lattice = torch.stack(torch.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(axes))
         self.exit = ExitPlanner(dynamics, dt)
+        self._pending: Tensor | None = None     # (B, m, 2) commands issued, not yet acting (oldest first)
+        self._velocity: Tensor | None = None    # (B, 2) the executed velocity now, as the commands imply
+
+    def reset(self) -> None:
+        """Forget the command history: the next call starts from a robot at rest with the pipe full of
+        :meth:`fallback` commands (a new episode, a robot that was stopped)."""
+        self._pending = self._velocity = None
 
     def fallback(self) -> Tensor:
         """The most conservative action when nothing is known: the admissible action nearest zero (the
@@ -173,11 +301,36 @@ class SafetyFilter:
         lo, hi = self.dynamics.control_lo.float(), self.dynamics.control_hi.float()
         return torch.maximum(torch.minimum(torch.zeros_like(lo), hi), lo)
 
-    def certify(self, s: Tensor, actions: Tensor) -> tuple[Tensor, Tensor]:
-        """``(contact, successor)`` bounds ``(B, C)`` of holding actions ``(B, C, 2)`` from states ``(B, 3)``
+    def certify(self, s: Tensor, actions: Tensor, velocity: Tensor | None = None,
+                origin: Tensor | None = None) -> tuple[Tensor, Tensor]:
+        """``(contact, successor)`` bounds ``(B, C)`` of actions ``(B, C, 2)`` starting to act at (predicted)
+        states ``(B, 3)`` with executed ``velocity`` ``(B, 2)``; ``origin`` ``(B, 3)``: the measured poses
         (:class:`HoldCheck`), with the backend's margin and value."""
-        arc = self.check.arc(s, actions)
-        return self.check.contact(self.backend.margin, arc), self.check.successor(self.backend.value, arc)
+        arc = self.check.arc(s, actions, velocity)
+        contact = self.check.contact(self.backend.margin, arc, origin)
+        if self.check.tail_periods and velocity is not None:
+            contact = torch.minimum(contact, self.check.brake_tail(self.backend.margin, arc, actions, velocity, origin,
+                                                                   self.fallback()))
+        return contact, self.check.successor(self.backend.value, arc, origin)
+
+    def _history(self, n: int) -> tuple[Tensor, Tensor]:
+        """``(pending (n, m, 2), velocity (n, 2))``, started at rest on the first call."""
+        m = self.check.pipe[0]
+        if self._velocity is None:
+            self._pending = self.fallback().expand(n, m, 2).clone()
+            self._velocity = torch.zeros(n, 2)
+        if len(self._velocity) != n:
+            raise ValueError(f"this filter keeps the command history of {len(self._velocity)} robots, called with "
+                             f"{n}: one filter per batch, or reset() between batches")
+        return self._pending, self._velocity
+
+    def _issued(self, action: Tensor) -> None:
+        """Advance the history by one period in which ``action`` ``(B, 2)`` was issued."""
+        queue = torch.cat([self._pending, action[:, None, :]], 1)                 # (B, m + 1, 2)
+        accel, velocity = self.imperfections.accel(self._velocity), self._velocity
+        for k, span in enumerate(next_period(self.check.pipe, self.dt)):
+            velocity = velocity_after(velocity, queue[:, k], accel, span)
+        self._pending, self._velocity = queue[:, 1:], velocity
 
     def __call__(self, state: Tensor, nominal: Tensor) -> FilterDecision:
         s0 = torch.as_tensor(state, dtype=torch.float32)
@@ -186,24 +339,36 @@ class SafetyFilter:
         s, a_nom = s0.reshape(-1, s0.shape[-1]), a0.reshape(-1, a0.shape[-1])
         lo, hi = self.dynamics.control_lo.float(), self.dynamics.control_hi.float()
         a_nom = torch.maximum(torch.minimum(a_nom, hi), lo)     # what the robot will execute (NaN stays NaN)
+        velocity = None
+        start = s
+        if self.check.stateful:
+            pending, velocity = self._history(len(s))
+            start, velocity = self.check.predict(s, velocity, pending)
         if not self.backend.ready:
-            return FilterDecision(self.fallback().expand_as(a0).clone(), torch.ones(batch, dtype=torch.bool),
+            action = self.fallback().expand_as(a_nom).clone()
+            if self.check.stateful:
+                self._issued(action)
+            return FilterDecision(action.reshape(a0.shape), torch.ones(batch, dtype=torch.bool),
                                   torch.full(batch, float("-inf")))
         value = self.backend.value(s)
-        contact, successor = self.certify(s, a_nom[:, None, :])
+        contact, successor = self.certify(start, a_nom[:, None, :], velocity, s)
         rejected = ~((contact[:, 0] > self.threshold) & (successor[:, 0] > self.level))
         action = a_nom.clone()          # an admissible nominal comes back exactly as given
         if rejected.any():
-            action[rejected] = self._safe_action(s[rejected], a_nom[rejected])
+            action[rejected] = self._safe_action(start[rejected], a_nom[rejected],
+                                                 None if velocity is None else velocity[rejected], s[rejected])
+        if self.check.stateful:
+            self._issued(torch.where(torch.isfinite(action), action, self.fallback()))
         return FilterDecision(action.reshape(a0.shape), rejected.reshape(batch), value.reshape(batch))
 
-    def _safe_action(self, s: Tensor, a_nom: Tensor) -> Tensor:
-        """The replacement for rejected nominal actions (module docstring), ``(R, 2)``."""
+    def _safe_action(self, s: Tensor, a_nom: Tensor, velocity: Tensor | None, origin: Tensor) -> Tensor:
+        """The replacement ``(R, 2)`` for rejected nominal actions (module docstring), from the states ``s``
+        where the next command starts to act (the measured ``origin`` for the ideal robot)."""
         fallback = self.fallback().expand(len(s), -1)
         # a non-finite optimum (no gradient off the grid) certifies to -inf and is never chosen
         optimal = self.dynamics.optimal_control(s, self.backend.gradient(s))
         cand = torch.cat([self._lattice.expand(len(s), -1, -1), optimal[:, None], fallback[:, None]], 1)
-        contact, successor = self.certify(s, cand)
+        contact, successor = self.certify(s, cand, velocity, origin)
         passes = contact > self.threshold
         score = torch.where(passes, successor, torch.tensor(float("-inf")))
         # no action passes (A) on the rim of F̂ (closer than the contact threshold, not in it): the best

@@ -3,12 +3,18 @@
 exact unicycle arc under an admissible disturbance, and contact is the robot's disc overlapping a footprint.
 
 Nominal adversaries (what the planner asks for): ``straight`` (full speed ahead), ``random`` (uniform in the
-control box, new each step), ``toward`` (full speed, steering at the nearest footprint).
+control box, new each step), ``toward`` (full speed, steering at the nearest footprint), ``swerve`` (full speed,
+full turn one way then the other, period by period: what a ramp and a delay hurt most).
 Disturbances (|d_i| ≤ d_max): ``value`` (the value function's own worst case ``argmin_d ∇V·f``, re-evaluated
 every sub-step), ``push`` (constant over each hold, toward the nearest footprint), ``corners`` (a random corner
 of the box per hold), ``lookahead`` (the strongest: knowing the filter's action, the one of eight constant
 disturbances — corners and edge midpoints of the box — that minimises the exact clearance during the hold and
-the value at its end).
+the value at its end), ``delayed`` (the same, knowing the commands in the pipe too: over everything until the
+filter's action has acted — the delay and the hold — from the true state and velocity).
+
+On an imperfect base (:class:`~safelang.safety.imperfections.Imperfections`, ``world``) the robots' commands act
+after the delay through the ramp (:class:`~safelang.safety.imperfections.SimulatedBase`), and the filter is
+handed the worst pose the bound allows: shifted away from the nearest footprint and turned away from it.
 """
 from __future__ import annotations
 
@@ -20,10 +26,11 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from safelang.safety.imperfections import Imperfections, SimulatedBase, drive, next_period
 from solvers.dynamics import Unicycle3D, wrap_angle
 
-NOMINALS = ("straight", "random", "toward")
-DISTURBANCES = ("value", "push", "corners", "lookahead")
+NOMINALS = ("straight", "random", "toward", "swerve")
+DISTURBANCES = ("value", "push", "corners", "lookahead", "delayed")
 
 
 def clearance(xy: np.ndarray, footprints: Sequence, radius: float) -> np.ndarray:
@@ -66,25 +73,30 @@ def safe_starts(filter_, footprints: Sequence, radius: float, lo: Sequence[float
 
 
 class Adversary:
-    """Rolls a filter out from ``starts`` against one nominal policy and one disturbance (module docstring).
+    """Rolls a filter out from ``starts`` against nominal policies and disturbances (module docstring).
 
     Args:
         filter_: a :class:`~safelang.safety.filter.SafetyFilter` (its ``dt`` is the hold).
         footprints: the exact failure set F* (objects with ``distance`` and ``nearest``).
         radius: the robot radius [m].
         substeps: integration sub-steps per hold at which clearance is measured.
+        world: the base the robots really have (default: what the filter assumes, else the ideal robot).
     """
 
-    def __init__(self, filter_, footprints: Sequence, radius: float, substeps: int = 10, seed: int = 0) -> None:
+    def __init__(self, filter_, footprints: Sequence, radius: float, substeps: int = 10, seed: int = 0,
+                 world: Imperfections | None = None) -> None:
         self.filter, self.footprints, self.radius, self.substeps = filter_, list(footprints), float(radius), substeps
         self.dyn: Unicycle3D = filter_.dynamics
         self.dt = filter_.dt
+        self.world = getattr(filter_, "imperfections", Imperfections()) if world is None else world
+        self.base = SimulatedBase(self.world, self.dt, (self.dyn.v_min, self.dyn.v_max), self.dyn.w_max, substeps=1)
         self.rng = np.random.default_rng(seed)
+        self._times = [self.dt * (j + 1) / substeps for j in range(substeps)]
         d = self.dyn.d_max
         self._pushes = torch.tensor([[sx * d, sy * d] for sx in (-1, 0, 1) for sy in (-1, 0, 1) if sx or sy],
                                     dtype=torch.float64)
 
-    def nominal(self, kind: str, pose: Tensor) -> Tensor:
+    def nominal(self, kind: str, pose: Tensor, step: int = 0) -> Tensor:
         lo, hi = self.dyn.control_lo, self.dyn.control_hi
         n = len(pose)
         if kind == "straight":
@@ -92,62 +104,141 @@ class Adversary:
         if kind == "random":
             return lo + (hi - lo) * torch.as_tensor(self.rng.uniform(size=(n, 2)))
         if kind == "toward":
-            q = nearest_point(pose[:, :2].numpy(), self.footprints)
-            heading = torch.as_tensor(np.arctan2(q[:, 1] - pose[:, 1].numpy(), q[:, 0] - pose[:, 0].numpy()))
+            heading = self._bearing(pose)
             w = (2.0 * wrap_angle(heading - pose[:, 2])).clamp(lo[1], hi[1])
             return torch.stack([hi[0].expand(n), w], -1)
+        if kind == "swerve":
+            return torch.stack([hi[0].expand(n), (hi[1] if step % 2 else lo[1]).expand(n)], -1)
         raise ValueError(f"nominal adversary {kind!r}: choose from {NOMINALS}")
+
+    def _bearing(self, pose: Tensor) -> Tensor:
+        """The direction [rad] from each pose to its nearest footprint point."""
+        q = nearest_point(pose[:, :2].numpy(), self.footprints)
+        return torch.as_tensor(np.arctan2(q[:, 1] - pose[:, 1].numpy(), q[:, 0] - pose[:, 0].numpy()))
+
+    def measured(self, pose: Tensor) -> Tensor:
+        """The pose the filter is handed: the true one off by the world's pose error bound, in the worst
+        direction — away from the nearest footprint, and turned away from it."""
+        p, q = self.world.pose_error_m, self.world.heading_error_rad
+        if p == 0 and q == 0:
+            return pose
+        bearing = self._bearing(pose)
+        away = torch.stack([-torch.cos(bearing), -torch.sin(bearing)], -1)
+        turn = -q * torch.sign(wrap_angle(bearing - pose[:, 2]))
+        return torch.cat([pose[:, :2] + p * away, wrap_angle(pose[:, 2:] + turn[:, None])], -1)
 
     def _toward(self, pose: Tensor) -> Tensor:
         u = torch.as_tensor(nearest_point(pose[:, :2].numpy(), self.footprints)) - pose[:, :2]
         scale = u.abs().amax(-1, keepdim=True).clamp(min=1e-12)
         return self.dyn.d_max * u / scale
 
-    def _advance(self, pose: Tensor, action: Tensor, d: Tensor | None) -> tuple[Tensor, np.ndarray]:
-        """Integrate one hold exactly in sub-steps under the constant disturbance ``d`` (``None``: the value's
-        worst case, re-evaluated every sub-step); returns the end pose and the minimum clearance."""
-        h = self.dt / self.substeps
-        worst = np.full(len(pose), np.inf)
-        step = torch.tensor([h], dtype=torch.float64)
-        feedback = d is None
-        for _ in range(self.substeps):
-            if feedback:
-                p = torch.nan_to_num(self.filter.backend.gradient(pose.float())).double()
-                d = self.dyn.optimal_disturbance(pose, p)
-            pose = self.dyn.hold(pose, action, step)[:, 0]
-            pose = torch.cat([pose[:, :2] + h * d, pose[:, 2:]], -1)
-            worst = np.minimum(worst, clearance(pose[:, :2].numpy(), self.footprints, self.radius))
-        return pose, worst
+    def _clearance(self, xy: Tensor) -> np.ndarray:
+        return clearance(xy.numpy(), self.footprints, self.radius)
 
-    def _lookahead(self, pose: Tensor, action: Tensor) -> Tensor:
-        """The constant disturbance (of eight) that hurts most over this hold."""
+    def _advance(self, pose: Tensor, action: Tensor, d: Tensor | None, feedback: Tensor | None = None
+                 ) -> tuple[Tensor, np.ndarray]:
+        """Drive one hold (through the world's pipe and ramp) in sub-steps under the constant disturbance ``d``
+        ``(B, 2)``; the robots in ``feedback`` (bool ``(B,)``; all when ``d`` is ``None``) get the value's
+        worst case instead, re-evaluated every sub-step. Returns the end poses and the minimum clearances."""
+        if self.base.velocity.shape[0] != len(pose):
+            self.base.reset(len(pose))
+        kin = self.base.advance(pose, action, self._times)                     # (B, J, 3), no disturbance
+        if d is None:
+            d, feedback = torch.zeros(len(pose), 2, dtype=torch.float64), torch.ones(len(pose), dtype=torch.bool)
+        h = self.dt / self.substeps
+        pushed = torch.zeros(len(pose), 2, dtype=torch.float64)                # ∫d so far
+        worst = np.full(len(pose), np.inf)
+        before = torch.cat([pose[:, None], kin[:, :-1]], 1)                      # each sub-step's start
+        for j in range(self.substeps):
+            step = d.clone()
+            if feedback is not None and feedback.any():
+                now = before[feedback, j].clone()
+                now[:, :2] += pushed[feedback]
+                grad = torch.nan_to_num(self.filter.backend.gradient(now.float())).double()
+                step[feedback] = self.dyn.optimal_disturbance(now, grad)
+            pushed = pushed + h * step
+            worst = np.minimum(worst, self._clearance(kin[:, j, :2] + pushed))
+        end = torch.cat([kin[:, -1, :2] + pushed, kin[:, -1, 2:]], -1)
+        return end, worst
+
+    def _lookahead(self, pose: Tensor, action: Tensor, delayed: bool = False) -> Tensor:
+        """The constant disturbance (of eight) that hurts most — over this hold, or (``delayed``) over the
+        delay and the hold, until ``action`` has acted: the lowest of the exact clearance on the way and the
+        value at the end."""
+        if self.base.velocity.shape[0] != len(pose):
+            self.base.reset(len(pose))
+        m, first = self.base.pipe
+        queue = torch.cat([self.base.pending, action.to(pose)[:, None, :]], 1)                # (B, m + 1, 2)
+        spans = [first] + [self.dt] * m if delayed and m else next_period(self.base.pipe, self.dt)
+        times = [sum(spans) * (j + 1) / self.substeps for j in range(self.substeps)]
+        kin = drive(pose, self.base.velocity, queue[:, :len(spans)], spans, times, self.world.accel(pose))[0]
+        t = torch.tensor(times, dtype=torch.float64)
         n, k = len(pose), len(self._pushes)
-        rep = pose.repeat_interleave(k, 0)
-        d = self._pushes.repeat(n, 1)
-        end, worst = self._advance(rep, action.repeat_interleave(k, 0), d)
+        xy = kin[:, None, :, :2] + t[None, None, :, None] * self._pushes[None, :, None, :]      # (B, 8, J, 2)
+        worst = self._clearance(xy).min(-1)                                                   # (B, 8)
+        end = torch.cat([xy[:, :, -1], kin[:, None, -1, 2:].expand(n, k, 1)], -1)
         v = self.filter.backend.value(end.float()).double().numpy()
-        score = np.minimum(worst, np.nan_to_num(v, nan=-np.inf)).reshape(n, k)
+        score = np.minimum(worst, np.nan_to_num(v, nan=-np.inf))
         return self._pushes[score.argmin(1)]
 
     def run(self, starts: Tensor, nominal: str, disturbance: str, steps: int) -> RolloutStats:
-        """``steps`` holds from each of ``starts`` ``(B, 3)``."""
-        if disturbance not in DISTURBANCES:
-            raise ValueError(f"disturbance {disturbance!r}: choose from {DISTURBANCES}")
-        pose = starts.double().clone()
+        """``steps`` holds from each of ``starts`` ``(B, 3)`` against one nominal and one disturbance."""
+        return self.run_cases(starts, [nominal], [disturbance], steps)[(nominal, disturbance)]
+
+    def run_cases(self, starts: Tensor, nominals: Sequence[str], disturbances: Sequence[str], steps: int
+                  ) -> dict[tuple[str, str], RolloutStats]:
+        """Every (nominal, disturbance) case from each of ``starts`` ``(R, 3)``, ``steps`` holds each, as one
+        batch of robots (one filter call per period); the filter's command history is reset first."""
+        for d in disturbances:
+            if d not in DISTURBANCES:
+                raise ValueError(f"disturbance {d!r}: choose from {DISTURBANCES}")
+        for kind in nominals:
+            self.nominal(kind, starts[:1].double())
+        cases = [(nk, dk) for nk in nominals for dk in disturbances]
+        r = len(starts)
+        pose = starts.double().repeat(len(cases), 1)
+        group = torch.arange(len(cases)).repeat_interleave(r)
         lo, hi = self.dyn.control_lo, self.dyn.control_hi
-        worst = clearance(pose[:, :2].numpy(), self.footprints, self.radius)
-        active = 0
-        for _ in range(steps):
-            decision = self.filter(pose.float(), self.nominal(nominal, pose).float())
+        worst = self._clearance(pose[:, :2])
+        active = np.zeros(len(pose))
+        if hasattr(self.filter, "reset"):
+            self.filter.reset()
+        self.base.reset(len(pose))
+        for step in range(steps):
+            a_nom = torch.zeros(len(pose), 2, dtype=torch.float64)
+            for kind in nominals:
+                rows = torch.cat([(group == c).nonzero()[:, 0] for c, case in enumerate(cases) if case[0] == kind])
+                a_nom[rows] = self.nominal(kind, pose[rows], step)
+            decision = self.filter(self.measured(pose).float(), a_nom.float())
             action = torch.maximum(torch.minimum(decision.action.double(), hi), lo)
-            active += int(decision.active.sum())
-            d = None
-            if disturbance == "push":
-                d = self._toward(pose)
-            elif disturbance == "corners":
-                d = self.dyn.d_max * torch.as_tensor(self.rng.choice([-1.0, 1.0], size=(len(pose), 2)))
-            elif disturbance == "lookahead":
-                d = self._lookahead(pose, action)
-            pose, w = self._advance(pose, action, d)
+            active += decision.active.numpy().astype(float)
+            d = torch.zeros(len(pose), 2, dtype=torch.float64)
+            feedback = torch.zeros(len(pose), dtype=torch.bool)
+            for c, (_, kind) in enumerate(cases):
+                rows = (group == c).nonzero()[:, 0]
+                if kind == "value":
+                    feedback[rows] = True
+                elif kind == "push":
+                    d[rows] = self._toward(pose[rows])
+                elif kind == "corners":
+                    d[rows] = self.dyn.d_max * torch.as_tensor(self.rng.choice([-1.0, 1.0], size=(len(rows), 2)))
+                else:
+                    d[rows] = self._lookahead_rows(pose, action, rows, kind == "delayed")
+            pose, w = self._advance(pose, action, d, feedback)
             worst = np.minimum(worst, w)
-        return RolloutStats(len(starts), int((worst < 0).sum()), float(worst.min()), active / (steps * len(starts)))
+        out = {}
+        for c, case in enumerate(cases):
+            rows = (group == c).numpy()
+            out[case] = RolloutStats(r, int((worst[rows] < 0).sum()), float(worst[rows].min()),
+                                     float(active[rows].sum()) / (steps * r))
+        return out
+
+    def _lookahead_rows(self, pose: Tensor, action: Tensor, rows: Tensor, delayed: bool) -> Tensor:
+        """:meth:`_lookahead` for a subset of the batch, against its own slice of the world's history."""
+        pending, velocity = self.base.pending, self.base.velocity
+        self.base.pending, self.base.velocity = pending[rows], velocity[rows]
+        try:
+            return self._lookahead(pose[rows], action[rows], delayed)
+        finally:
+            self.base.pending, self.base.velocity = pending, velocity
+

@@ -11,6 +11,7 @@ import torch
 
 from safelang.env import EnvBase, GroundTruth, Observation
 from safelang.maps import MapSpec, rasterize
+from safelang.safety.imperfections import Imperfections, SimulatedBase
 from safelang.sim.mjcf import scene_mjcf
 from safelang.sim.robot import CAMERA_NAME, JOINTS, ROBOT_RADIUS, CameraSpec, camera_spec, world_from_camera
 from safelang.sim.scenes import Scene, disc_overlaps, load_scene
@@ -47,6 +48,9 @@ class SimEnv(EnvBase):
         render: render images on every step (``False``: only on :meth:`render`).
         radius: the robot's disc [m] in the collision test (default: the robot description's base).
         resolution: the map's cells [m] (:attr:`spec`, :meth:`floor_plan`, :meth:`ground_truth`).
+        imperfections: the base's actuation delay and acceleration limits (the executed command lags and
+            ramps) and pose error bounds (:attr:`measured_pose` is off by half the bound as a bias drawn at
+            reset plus up to half as fresh noise each step); default: the ideal robot.
     """
 
     closed_loop = True
@@ -55,7 +59,8 @@ class SimEnv(EnvBase):
     def __init__(self, scene: Scene | str = "hallway", camera: str | CameraSpec = "default", dt: float = 0.1,
                  v_min: float = 0.1, v_max: float = 1.0, w_max: float = 1.0, d_max: float = 0.1,
                  disturbance: str | Disturbance = "none", pan: float = 0.0, tilt: float = 0.45,
-                 render: bool = True, radius: float = ROBOT_RADIUS, resolution: float = 0.1) -> None:
+                 render: bool = True, radius: float = ROBOT_RADIUS, resolution: float = 0.1,
+                 imperfections: Imperfections = Imperfections()) -> None:
         os.environ.setdefault("MUJOCO_GL", "egl")
         import mujoco
 
@@ -83,23 +88,51 @@ class SimEnv(EnvBase):
         self.pose = np.array(self.scene.start, dtype=np.float64)
         self.t = 0.0
         self._rng = np.random.default_rng(0)
+        self.imperfections = imperfections
+        self._base = SimulatedBase(imperfections, dt, v_bounds=(v_min, v_max), w_max=w_max)
+        self._pose_rng = np.random.default_rng(0)
+        self._bias = self._error = np.zeros(3)
+
+    @property
+    def measured_pose(self) -> np.ndarray:
+        """The pose ``(3,)`` the robot's localiser reports: the true :attr:`pose` plus the pose error."""
+        pose = self.pose + self._error
+        pose[2] = (pose[2] + math.pi) % (2 * math.pi) - math.pi
+        return pose
+
+    def _draw_error(self) -> np.ndarray:
+        """A pose error within half the bounds (uniform in the disc × the heading interval)."""
+        p, q = self.imperfections.pose_error_m / 2, self.imperfections.heading_error_rad / 2
+        angle, radius = self._pose_rng.uniform(-math.pi, math.pi), p * math.sqrt(self._pose_rng.uniform())
+        return np.array([radius * math.cos(angle), radius * math.sin(angle), self._pose_rng.uniform(-q, q)])
 
     # --- episode -----------------------------------------------------------------------------------------
     def reset(self, seed: int | None = 0, pose=None) -> Observation:
         """Back to the scene's start (or ``pose``) at ``t = 0``; ``seed`` seeds the random disturbance."""
         self._rng = np.random.default_rng(seed)
+        self._pose_rng = np.random.default_rng(None if seed is None else seed + 7919)
         self.pose = np.array(self.scene.start if pose is None else pose, dtype=np.float64)
         self.t = 0.0
+        self._base.reset()
+        self._bias = self._draw_error()
+        self._error = self._bias + self._draw_error()
         return self._observe(self.render_every_step)
 
     def step(self, action) -> Observation:
-        """Apply ``(v, ω)`` for ``dt`` (clipped to the bounds) under the configured disturbance."""
+        """Issue ``(v, ω)`` (clipped to the bounds) and advance ``dt`` under the configured disturbance; on an
+        imperfect base the command acts after the delay, through the ramp."""
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         if a.shape != (2,) or not np.isfinite(a).all():
             raise ValueError(f"an action is a finite (v, omega) pair, got {action!r}")
         v = float(np.clip(a[0], self.v_min, self.v_max))
         w = float(np.clip(a[1], -self.w_max, self.w_max))
-        self.pose = unicycle_step(self.pose, v, w, self._disturbance(), self.dt)
+        d = self._disturbance()
+        if self._base.ideal:
+            self.pose = unicycle_step(self.pose, v, w, d, self.dt)
+        else:
+            self.pose = self._base.step(self.pose, (v, w))
+            self.pose[:2] += d * self.dt
+        self._error = self._bias + self._draw_error()
         self.t += self.dt
         return self._observe(self.render_every_step)
 
@@ -118,11 +151,13 @@ class SimEnv(EnvBase):
         return self._observe(True)
 
     def _observe(self, render: bool) -> Observation:
-        cam = world_from_camera(torch.as_tensor(self.pose), self.pan, self.tilt).numpy()
+        """Images from the true pose; the pose and the camera's pose as the localiser reports them."""
+        measured = self.measured_pose
+        cam = world_from_camera(torch.as_tensor(measured), self.pan, self.tilt).numpy()
         rgb = depth = seg = None
         if render:
             rgb, depth, seg = self._render()
-        return Observation(rgb=rgb, depth=depth, segmentation=seg, pose=self.pose.copy(),
+        return Observation(rgb=rgb, depth=depth, segmentation=seg, pose=measured,
                            intrinsics=self.camera.matrix().numpy(), world_from_camera=cam, t=self.t,
                            in_collision=self.in_collision(self.pose))
 

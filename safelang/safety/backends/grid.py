@@ -83,7 +83,8 @@ class GridBackend(BackendBase):
         start = time.perf_counter()
         g = self.solver.prepare_margin(margin)
         hold = None if self.hold is None else {"dt": self.hold.dt, "threshold": self.hold.threshold,
-                                                "times": self.hold.times.tolist(), "corners": self.hold.corners.tolist()}
+                                                "times": self.hold.times.tolist(), "corners": self.hold.corners.tolist(),
+                                                "imperfections": repr(self.hold.imperfections)}
         key = self.cache.key(g, grid=[self.grid.lo, self.grid.hi, self.grid.shape, list(self.grid.periodic_dims)],
                              dynamics=repr(self.dynamics), settings=asdict(self.solver.settings), hold=hold,
                              level=self.level, band=self.correction_band, device=self.grid.device.type)

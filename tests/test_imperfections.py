@@ -1,0 +1,149 @@
+"""A real base — actuation delay, acceleration limits, pose error: the ramped motion against a fine
+integration, the pipe of commands, the simulator's base, the derived level, and the filter that accounts for
+them against one that does not, in adversarial rollouts on the real control period (docs/design.md,
+"Imperfect robots")."""
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from safelang.config import ConfigError, compose, validate
+from safelang.safety.filter import SafetyFilter, minimum_level
+from safelang.safety.imperfections import Imperfections, SimulatedBase, drive, next_period, velocity_after
+from safelang.safety.verify import Adversary
+from solvers.dynamics import Unicycle3D
+
+F64 = dict(dtype=torch.float64)
+INF = torch.tensor([math.inf, math.inf], **F64)
+
+
+def _fine(s, w0, commands, durations, accel, n=30000):
+    """Reference: the continuous ramp integrated with ``n`` tiny exact steps."""
+    x, y, th = (float(c) for c in s)
+    w = np.array(w0, dtype=float)
+    t_end, ends = sum(durations), np.cumsum(durations)
+    h = t_end / n
+    for i in range(n):
+        c = np.asarray(commands[min(int(np.searchsorted(ends, (i + 0.5) * h)), len(durations) - 1)])
+        new = w + np.clip(c - w, -np.asarray(accel) * h, np.asarray(accel) * h)
+        v, om = (w + new) / 2
+        x += v * math.cos(th + om * h / 2) * h
+        y += v * math.sin(th + om * h / 2) * h
+        th += om * h
+        w = new
+    return np.array([x, y, th]), w
+
+
+def test_the_ideal_drive_is_the_exact_held_arc():
+    dyn = Unicycle3D(0.1, 1.0, 1.0, 0.1)
+    s, a = torch.tensor([[1.0, 2.0, 0.3]], **F64), torch.tensor([[0.7, -0.6]], **F64)
+    times = [0.0125 * j for j in range(1, 9)]
+    states, w = drive(s, torch.zeros(1, 2, **F64), a[:, None], [0.1], times, INF)
+    torch.testing.assert_close(states, dyn.hold(s, a, torch.tensor(times, **F64)), rtol=0, atol=1e-12)
+    assert torch.equal(w, a)                                       # no limits: the command's velocity at once
+
+
+def test_the_ramped_drive_matches_a_fine_integration_within_its_bound():
+    accel = (1.0, 3.0)
+    s, w0 = torch.tensor([[1.0, 2.0, 0.3]], **F64), torch.tensor([[0.2, 0.5]], **F64)
+    commands = torch.tensor([[[0.9, -1.0], [0.0, 1.0]]], **F64)
+    states, w = drive(s, w0, commands, [0.05, 0.1], [0.05, 0.15], torch.tensor(accel, **F64), substeps=2)
+    ref, w_ref = _fine(s[0], w0[0], commands[0].numpy(), [0.05, 0.1], accel)
+    bound = Imperfections(accel_limits=accel).integration_error(0.15, 1.0, 4)
+    assert np.hypot(*(states[0, -1, :2].numpy() - ref[:2])) <= bound
+    assert abs(float(states[0, -1, 2]) - ref[2]) < 1e-9                      # headings are exact
+    np.testing.assert_allclose(w[0].numpy(), w_ref, atol=1e-9)
+    torch.testing.assert_close(w, torch.tensor([[0.15, 0.65]], **F64))      # 0.9 then 0.0 at 1 m/s²; ±1 at 3 rad/s²
+    # velocity_after ramps each component at its own rate and stops at the command
+    torch.testing.assert_close(velocity_after(torch.zeros(2, **F64), torch.tensor([0.05, -2.0], **F64),
+                                              torch.tensor(accel, **F64), 0.1), torch.tensor([0.05, -0.3], **F64))
+
+
+@pytest.mark.parametrize("delay,expected", [(0.0, (0, 0.0)), (0.1, (1, 0.1)), (0.15, (2, 0.05)), (0.05, (1, 0.05))])
+def test_the_pipe_holds_the_commands_still_to_act(delay, expected):
+    m, first = Imperfections(delay_s=delay).pipe(0.1)
+    assert m == expected[0] and first == pytest.approx(expected[1])
+    spans = next_period((m, first), 0.1)
+    assert sum(spans) == pytest.approx(0.1) and len(spans) == (1 if m == 0 or first >= 0.1 - 1e-12 else 2)
+
+
+def test_the_simulated_base_acts_after_the_delay_through_the_ramp():
+    base = SimulatedBase(Imperfections(delay_s=0.2, accel_limits=(1.0, 3.0)), 0.1, (0.0, 1.0), 1.0, substeps=8)
+    pose = np.array([0.0, 0.0, 0.0])
+    poses = []
+    for _ in range(4):
+        pose = base.step(pose, (1.0, 0.0))
+        poses.append(pose)
+    assert poses[0][0] == 0.0 and poses[1][0] == 0.0                # two periods in the pipe: at rest
+    assert poses[2][0] == pytest.approx(0.005)                     # then a 1 m/s² ramp: ½ a t²
+    assert poses[3][0] - poses[2][0] == pytest.approx(0.015)
+    with pytest.raises(ValueError, match="robot.delay_s"):
+        Imperfections(delay_s=-0.1)
+    with pytest.raises(ValueError, match="accel_limits"):
+        Imperfections(accel_limits=(1.0, 0.0))
+
+
+def test_the_derived_level_is_the_ideal_one_without_imperfections_and_grows_with_each():
+    dyn = Unicycle3D(0.0, 0.5, 1.0, 0.1)
+    ideal = minimum_level(dyn, 0.1, 8, 0.04)
+    assert ideal == pytest.approx(0.04 + (0.5 + 0.1 * math.sqrt(2)) * 0.1 / 16 + 0.1 * math.sqrt(2) * 0.1)
+    assert minimum_level(dyn, 0.1, 8, 0.04, Imperfections()) == ideal
+    each = [Imperfections(delay_s=0.1), Imperfections(accel_limits=(1.0, 3.0)),
+            Imperfections(pose_error_m=0.02), Imperfections(heading_error_rad=0.03)]
+    levels = [minimum_level(dyn, 0.1, 8, 0.04, imp) for imp in each]
+    assert all(level > ideal for level in levels)
+    # the pose error counts √2 (the next prediction) + 1 (this test) times; the ramp by its braking distance
+    assert levels[2] - ideal == pytest.approx(0.02 * (1 + math.sqrt(2)))
+    brake = 0.5 * 0.1 - 0.5 * 1.0 * 0.1 ** 2
+    assert levels[1] - ideal == pytest.approx(math.sqrt(2) * brake, abs=1e-3)
+    together = minimum_level(dyn, 0.1, 8, 0.04, Imperfections(0.1, 0.02, 0.03, (1.0, 3.0)))
+    assert together >= max(levels)
+
+
+def test_the_kobuki_base_derives_its_level_and_rejects_one_below_it():
+    cfg = compose("config=hardware")
+    validate(cfg)
+    assert cfg["robot"]["delay_s"] == 0.1 and cfg["robot"]["accel_limits"] == [1.0, 3.0]
+    with pytest.raises(ConfigError, match=r"filter.level=0.15: below the sound minimum 0.2\d\d m .*delay"):
+        validate(compose("config=hardware", "filter.level=0.15"))
+    assert compose("config=hardware", "base=ideal")["robot"]["delay_s"] == 0.0
+    assert compose("config=sim_hallway", "base=kobuki")["robot"]["v_max"] == 0.5
+
+
+def _rollouts(backend, walls, filter_imperfections, world, starts, level):
+    """Entries into the walls over the adversaries that hurt a base most, with a filter built for
+    ``filter_imperfections`` in a world with ``world``."""
+    filt = SafetyFilter(backend, backend.dynamics, level=level, dt=0.1, margin_error=0.0364,
+                        imperfections=filter_imperfections)
+    adversary = Adversary(filt, walls, 0.18, seed=0, world=world)
+    stats = adversary.run_cases(starts, ["straight", "toward", "swerve"], ["delayed", "push"], steps=25)
+
+    return sum(s.entries for s in stats.values()), min(s.worst_clearance for s in stats.values())
+
+
+@pytest.mark.parametrize("world", [Imperfections(delay_s=0.2), Imperfections(pose_error_m=0.15, heading_error_rad=0.1),
+                                   Imperfections(accel_limits=(1.0, 3.0))], ids=["delay", "pose", "accel"])
+def test_a_filter_that_ignores_an_imperfection_is_caught_and_one_that_accounts_for_it_is_safe(walled_room, world):
+    """The walled room at the simulated 1 m/s: a filter built for the ideal robot lets robots with a delay,
+    a pose error or acceleration limits into the walls; the same filter told of them — its derived level, and
+    a value corrected for that level and its hold (as a config builds it) — keeps every rollout out."""
+    from safelang import experiments as ex
+    from solvers.grid import signed_distance
+    from safelang.maps import rasterize
+
+    cfg, spec, backend, walls = walled_room
+    starts = torch.tensor([[x, y, th] for x in (0.9, 2.0, 3.1) for y in (0.8, 1.5, 2.2) for th in (0.0, 1.57, 3.14, -1.57)],
+                          **F64)
+    robot = {**cfg["robot"], "delay_s": world.delay_s, "pose_error_m": world.pose_error_m,
+             "heading_error_rad": world.heading_error_rad, "accel_limits": world.accel_limits}
+    aware_cfg = {**cfg, "robot": robot, "filter": {**cfg["filter"], "level": "auto"}}
+    level = ex.filter_level(aware_cfg)
+    aware_backend = ex.make_backend(aware_cfg, spec)
+    aware_backend.update(signed_distance(rasterize(walls, spec), aware_backend.grid, robot_radius=0.18))
+    starts = starts[aware_backend.value(starts.float()) > level][:12]
+    assert len(starts) >= 6
+    ideal, _ = _rollouts(backend, walls, Imperfections(), world, starts, 0.1)
+    aware, worst = _rollouts(aware_backend, walls, world, world, starts, level)
+    assert ideal > 0
+    assert aware == 0 and worst > 0
