@@ -162,7 +162,9 @@ def make_backend(cfg, spec: MapSpec) -> ValueBackend:
     b = cfg["brt"]
     grid = spec.solver_grid(int(b["theta_cells"]), device=device(cfg))
     sampled = b.get("sampled_data") or {}
-    hold = hold_check(cfg) if sampled.get("enabled", True) else None
+    # the value is the true state's: the correction plays the ideal hold (the filter handles the base's delay,
+    # ramp and pose error on top of it), at the filter's level
+    hold = hold_check(cfg, Imperfections()) if sampled.get("enabled", True) else None
     if b["backend"] == "grid":
         cache = ValueCache(b["cache"]) if b.get("cache") else None
         return GridBackend(reach_dynamics(cfg), grid, hold=hold, level=filter_level(cfg),
@@ -304,10 +306,11 @@ def margin_error(cfg) -> float:
     return discretisation_error(cfg["map"]["resolution"], robot_radius(cfg))
 
 
-def hold_check(cfg) -> HoldCheck:
-    """The tests of a held action at the config's control period (:class:`~safelang.safety.filter.HoldCheck`)."""
+def hold_check(cfg, base: Imperfections | None = None) -> HoldCheck:
+    """The tests of a held action at the config's control period (:class:`~safelang.safety.filter.HoldCheck`) on
+    the configured base (or ``base``)."""
     return HoldCheck(reach_dynamics(cfg), cfg["sim"]["dt"], int(cfg["filter"].get("substeps", 8)), margin_error(cfg),
-                     imperfections(cfg))
+                     imperfections(cfg) if base is None else base)
 
 
 def imperfections(cfg) -> Imperfections:

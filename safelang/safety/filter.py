@@ -29,6 +29,11 @@ grid) it applies :meth:`SafetyFilter.fallback`.
 
 :func:`minimum_level` is the smallest ``level`` for which (A) is always satisfiable from a state the filter
 calls safe (``V > level``) by the slowest straight action; configs below it are rejected at start-up.
+
+On a real base (:mod:`safelang.safety.imperfections`: delay, acceleration limits, pose error) both tests run on
+the ramped arc from the state the commands already in the pipe drive the robot to, less how far the true state
+can be from it; (A) also covers a brake tail, and the level is derived for all of it (docs/design.md,
+"Imperfect robots"). The filter keeps the command history this needs, one per robot of the batch.
 """
 from __future__ import annotations
 
