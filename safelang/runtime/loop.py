@@ -87,6 +87,13 @@ class Episode:
             log.info("filter: %s mode, level %.3f m (sound minimum %.3f m at dt=%g s; contact threshold %.3f m)",
                      self.filter.mode, self.filter.level, self.filter.minimum_level, cfg["sim"]["dt"],
                      self.filter.threshold)
+            imp = self.filter.imperfections
+            if not imp.ideal:
+                log.info("filter: the base's imperfections are in the level and the tests: commands act %.2f s after "
+                         "they are issued, %s, the pose is off by up to %.3f m / %.3f rad; brake tail of %d periods",
+                         imp.delay_s, "at once" if imp.accel_limits is None else
+                         "ramping at %g m/s², %g rad/s²" % imp.accel_limits, imp.pose_error_m, imp.heading_error_rad,
+                         self.filter.check.tail_periods)
         # the predictor needs images when it detects language constraints or maps obstacles from depth
         self.perceives = ex.perceives(cfg)
         self.commands = sorted(((float(c["t"]), c["text"]) for c in cfg.get("commands") or []), key=lambda c: c[0])
@@ -426,7 +433,8 @@ class Episode:
                     "value_updates": self.log["value_updates"],
                     "value_staleness_s": {"max": self.max_staleness, "final": self.staleness(rows[-1]["t"]) if rows else 0.0},
                     "filter_level": None if self.filter is None else
-                    {"level_m": self.filter.level, "minimum_m": self.filter.minimum_level},
+                    {"level_m": self.filter.level, "minimum_m": self.filter.minimum_level,
+                     "base": dataclasses.asdict(self.filter.imperfections)},
                     "iou": iou(semantic, truth) if lang and truth is not None else None,
                     "area_ratio": area_ratio(semantic, truth) if lang and truth is not None else None,
                     "ground_truth": None if self.truth_check is None else self.truth_check.changes,
