@@ -2,10 +2,11 @@
 (in-process and sequential, for timing comparisons; ``python -m safelang.study table1`` is the study with both
 region modes, parallel runs and figures).
 
-    python benchmarks/closed_loop.py --json out.json [--seeds 0,1,2] [--scenes sim_home_gym,sim_hallway]
+    python benchmarks/closed_loop.py --json out.json [--seeds 0,1,2] [--scenes sim_home_gym,sim_hallway,hardware]
                                      [--methods plan_slam,safe_slam,plan_lang,safe_lang] [override ...]
 
-Extra arguments are Hydra overrides applied to every run (e.g. ``brt.settings.compile=true``).
+Extra arguments are Hydra overrides applied to every run (e.g. ``brt.settings.compile=true``; ``base=kobuki``:
+the imperfect base on every scene, ``base=ideal`` none, also on ``hardware``).
 """
 from __future__ import annotations
 
@@ -47,22 +48,25 @@ def main(argv=None):
                 "cost_to_goal": statistics.mean(r["cost_to_goal"] for r in runs),
                 "reached_goal": sum(r["reached_goal"] for r in runs), "abides": sum(r["abides"] for r in runs),
                 "collided": sum(r["collided"] for r in runs),
+                "time_to_goal_s": statistics.mean(times) if (times := [r["time_to_goal_s"] for r in runs
+                                                                        if r["time_to_goal_s"] is not None]) else None,
                 "filter_active": statistics.mean(active) if active else None,
                 "iou": statistics.mean(r["iou"] for r in runs) if runs[0]["iou"] is not None else None,
                 "brt_update_s_median": statistics.median(s for r in runs for s in r["brt_update_s"]) if any(r["brt_update_s"] for r in runs) else None})
             if args.json:
                 args.json.parent.mkdir(parents=True, exist_ok=True)
                 args.json.write_text(json.dumps(rows, indent=2))
-    print("scene | method | plan time s (±std) | cost to goal | reached | abides F* | collided | filter active | IoU "
-          "|| paper: plan time | cost to goal | abides | filter active")
-    print("--- | --- | --- | --- | --- | --- | --- | --- | --- || --- | --- | --- | ---")
+    print("scene | method | plan time s (±std) | cost to goal | reached | time to goal s | abides F* | collided | "
+          "filter active | IoU || paper: plan time | cost to goal | abides | filter active")
+    print("--- | --- | --- | --- | --- | --- | --- | --- | --- | --- || --- | --- | --- | ---")
     for r in rows:
         n = r["seeds"]
         fa = "N/A" if r["filter_active"] is None else f"{100 * r['filter_active']:.1f}%"
         iou = "–" if r["iou"] is None else f"{r['iou']:.2f}"
+        ttg = "–" if r["time_to_goal_s"] is None else f"{r['time_to_goal_s']:.1f}"
         paper = PAPER.get((r["scene"], r["method"]), ("",) * 4)
         print(f"{r['scene']} | {r['method']} | {r['plan_time_s']:.4f} (±{r['plan_time_std_s']:.4f}) | {r['cost_to_goal']:.2f} | "
-              f"{r['reached_goal']}/{n} | {r['abides']}/{n} | {r['collided']}/{n} | {fa} | {iou} || " + " | ".join(paper))
+              f"{r['reached_goal']}/{n} | {ttg} | {r['abides']}/{n} | {r['collided']}/{n} | {fa} | {iou} || " + " | ".join(paper))
     if args.json:
         print(f"wrote {args.json}")
 

@@ -3,17 +3,19 @@ ideal robot and on an imperfect base (actuation delay, acceleration limits, pose
 
     python benchmarks/safety.py [--configs sim_home_gym,sim_hallway,household,hardware] [--backends grid,neural]
                                 [--worlds none,delay,accel,pose,all,delay2,accel2,pose2,all2,unaware]
-                                [--rollouts 16] [--steps 60] [--base kobuki] [--json out.json] [override ...]
+                                [--rollouts 16] [--all-rollouts 128] [--steps 60] [--base kobuki]
+                                [--json out.json] [override ...]
 
 For each config the value function of the *true* failure set F* (walls, furniture and every semantic object,
 rasterised conservatively, inflated by the robot radius) is solved with that config's own settings on the
 ``--base`` (default: the Kobuki, ``base=kobuki``: its speeds, and a level derived for its imperfections), and
 the filter runs at the config's own control period. Each *world* is the base the robots really have: ``none``
 (the ideal robot), each imperfection alone (``delay``, ``accel``, ``pose``) or ``all`` at the configured
-bounds, the same at twice the bounds (``…2``: where it breaks), and ``unaware`` (all at the bounds, the filter
-built for the ideal robot — what the project had before). Every world runs every nominal adversary × every
+bounds, with the filter told exactly those (at the configured level); the same robots at twice the bounds, the
+filter still told the configured ones (``…2``: where it breaks); and ``unaware`` (all at the bounds, the filter
+built for the ideal robot at its own level — what the project had before). Every world runs every nominal adversary × every
 disturbance (safelang/safety/verify.py, ``delayed`` the delay-aware one) from ``--rollouts`` starts the filter
-calls safe, as one batch. An *entry* is a rollout whose disc overlapped a footprint of F* at any integration
+calls safe (``--all-rollouts`` of them in ``all``, the world the guarantee is for), as one batch. An *entry* is a rollout whose disc overlapped a footprint of F* at any integration
 sub-step (exact geometry, `Box.distance`). Extra arguments are Hydra overrides applied to every config.
 """
 from __future__ import annotations
@@ -57,6 +59,8 @@ def main(argv=None) -> list[dict]:
     ap.add_argument("--worlds", default=",".join(WORLDS))
     ap.add_argument("--base", default="kobuki", help="the base the filter is configured for (base=…)")
     ap.add_argument("--rollouts", type=int, default=16, help="starts per case")
+    ap.add_argument("--all-rollouts", type=int, default=128,
+                    help="starts per case in the world the guarantee is for (all imperfections at the bounds)")
     ap.add_argument("--steps", type=int, default=60, help="control periods per rollout")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", type=Path)
@@ -69,14 +73,21 @@ def main(argv=None) -> list[dict]:
             backend, scene, footprints, solve_s = ex.true_failure_backend(cfg)
             aware = ex.make_filter(cfg, backend)
             bounds = aware.imperfections
-            ideal_cfg = {**cfg, "robot": {**cfg["robot"], "delay_s": 0.0, "accel_limits": None, "pose_error_m": 0.0,
-                                          "heading_error_rad": 0.0}}
-            starts = safe_starts(aware, footprints, ex.robot_radius(cfg), (0.0, 0.0), scene.size, args.rollouts,
-                                 seed=args.seed + 1000 * ci)
+            many = safe_starts(aware, footprints, ex.robot_radius(cfg), (0.0, 0.0), scene.size,
+                               max(args.rollouts, args.all_rollouts), seed=args.seed + 1000 * ci)
             for wname in args.worlds.split(","):
-                filt = ex.make_filter(ideal_cfg, backend) if wname == "unaware" else aware
+                # the filter is told the world's imperfections at the configured bounds, at the configured level
+                # (sound for each: every part's minimum is below the whole's); ``unaware``: the ideal robot's
+                # filter at the ideal robot's level
+                told = Imperfections() if wname == "unaware" else world(wname.rstrip("2"), bounds)
+                level = "auto" if wname == "unaware" else aware.level
+                filt = ex.make_filter({**cfg, "filter": {**cfg["filter"], "level": level},
+                                       "robot": {**cfg["robot"], "delay_s": told.delay_s, "accel_limits": told.accel_limits,
+                                                 "pose_error_m": told.pose_error_m,
+                                                 "heading_error_rad": told.heading_error_rad}}, backend)
                 adversary = Adversary(filt, footprints, ex.robot_radius(cfg), seed=args.seed, world=world(wname, bounds))
                 start = time.perf_counter()
+                starts = many[:args.all_rollouts if wname == "all" else args.rollouts]
                 stats = adversary.run_cases(starts, NOMINALS, DISTURBANCES, args.steps)
                 seconds = time.perf_counter() - start
                 for (nominal, disturbance), s in stats.items():

@@ -220,6 +220,19 @@ class HoldCheck:
             e = e + self._heading * torch.linalg.vector_norm(tail[..., :2] - origin[:, None, None, :2].to(arc), dim=-1)
         return _no_nan((margin(tail) - e).amin(-1)) - self._tail_threshold + self.threshold
 
+    def committed(self, value, arc: Tensor, actions: Tensor, velocity: Tensor) -> Tensor:
+        """What holding each action on ``(B, C)`` [m]: the smallest value at the corners of the disturbance box
+        after the hold and :attr:`tail_periods` more periods of the same command — by then the ramp has reached
+        it. A ramped base barely moves in one period, so one period's successor cannot tell a command that
+        leads away from one that stays; this is what the filter ranks replacements by."""
+        accel = self.imperfections.accel(arc)
+        w_end = velocity_after(velocity[:, None, :].to(arc), actions.to(arc), accel, self.dt)
+        end = drive(arc[..., -1, :], w_end, actions.to(arc)[..., None, :], [self.dt * self.tail_periods],
+                    [self.dt * self.tail_periods], accel)[0][..., -1, :]
+        rx, ry, _ = self.dynamics.disturbance_reach(self.delay + self.dt * (1 + self.tail_periods))
+        box = self._signs.to(arc) * torch.tensor([rx, ry, 0.0], dtype=arc.dtype, device=arc.device)
+        return _no_nan(value(end[..., None, :] + box).amin(-1))
+
     def successor(self, value, arc: Tensor, origin: Tensor | None = None) -> Tensor:
         """Test (B)'s bound ``(B, C)`` [m] on held arcs: the smallest value at the corners of the successor's
         uncertainty box (disturbance reach and pose error; ± the heading error); NaN is ``-inf``."""
@@ -375,7 +388,11 @@ class SafetyFilter:
         cand = torch.cat([self._lattice.expand(len(s), -1, -1), optimal[:, None], fallback[:, None]], 1)
         contact, successor = self.certify(s, cand, velocity, origin)
         passes = contact > self.threshold
-        score = torch.where(passes, successor, torch.tensor(float("-inf")))
+        rank = successor
+        if self.check.tail_periods and velocity is not None:      # a ramped base: where each command leads
+            arc = self.check.arc(s, cand, velocity)
+            rank = torch.minimum(successor, self.check.committed(self.backend.value, arc, cand, velocity))
+        score = torch.where(passes, rank, torch.tensor(float("-inf")))
         # no action passes (A) on the rim of F̂ (closer than the contact threshold, not in it): the best
         # worst-case successor value; where that is not finite, the best contact bound; else the fallback
         escape = torch.where(torch.isfinite(successor).any(-1, keepdim=True), successor, contact)
