@@ -22,7 +22,7 @@ def true_value(request):
 
 @pytest.mark.parametrize("mode", ["switch", "closest"])
 def test_filter_never_enters_the_failure_set_at_the_real_control_period(true_value, mode):
-    """12 cases × 12 rollouts per config and mode, at the config's own 10 Hz hold, from states the filter calls
+    """20 cases × 12 rollouts per config and mode, at the config's own 10 Hz hold, from states the filter calls
     safe — including states on the edge of the safe set — and against four disturbances (one knows the action)."""
     cfg, backend, scene, footprints = true_value
     cfg = {**cfg, "filter": {**cfg["filter"], "mode": mode}}
@@ -35,14 +35,12 @@ def test_filter_never_enters_the_failure_set_at_the_real_control_period(true_val
     starts = torch.cat([starts[:6], edge[torch.argsort(v)[:6]]])        # six of them barely above the level
     adversary = Adversary(filt, footprints, radius, seed=3)
     total, entries, active = 0, 0, []
-    for nominal in NOMINALS:
-        for disturbance in DISTURBANCES:
-            stats = adversary.run(starts, nominal, disturbance, steps=40)
-            total += stats.rollouts
-            entries += stats.entries
-            active.append(stats.active_share)
-            assert stats.worst_clearance > 0, (nominal, disturbance, stats)
-    assert total == 144 and entries == 0
+    for (nominal, disturbance), stats in adversary.run_cases(starts, NOMINALS, DISTURBANCES, steps=40).items():
+        total += stats.rollouts
+        entries += stats.entries
+        active.append(stats.active_share)
+        assert stats.worst_clearance > 0, (nominal, disturbance, stats)
+    assert total == 12 * len(NOMINALS) * len(DISTURBANCES) == 240 and entries == 0
     assert 0.05 < float(np.mean(active)) < 0.95           # the filter was tested, and did not just stop the robot
 
 
