@@ -138,3 +138,28 @@ def test_a_filter_that_ignores_an_imperfection_is_caught_and_one_that_accounts_f
     aware, worst = _rollouts(backend, walls, world, world, starts, level)
     assert ideal > 0
     assert aware == 0 and worst > 0
+
+
+def test_the_simulator_applies_the_base_and_reports_the_pose_as_measured():
+    from safelang.sim import SimEnv
+
+    base = Imperfections(delay_s=0.1, pose_error_m=0.02, heading_error_rad=0.03, accel_limits=(1.0, 3.0))
+    with SimEnv("hallway", dt=0.1, v_min=0.0, v_max=0.5, d_max=0.0, render=False, imperfections=base) as env:
+        obs = env.reset(seed=3)
+        start = env.pose.copy()
+        errors = [np.linalg.norm(obs.pose[:2] - env.pose[:2])]
+        env.step((0.5, 0.0))
+        assert np.allclose(env.pose, start)                  # the command is still in the pipe
+        obs = env.step((0.5, 0.0))
+        assert env.pose[0] - start[0] == pytest.approx(0.005)   # acting now, ramping at 1 m/s²
+        for _ in range(20):
+            obs = env.step((0.5, 0.0))
+            errors.append(np.linalg.norm(obs.pose[:2] - env.pose[:2]))
+            assert abs(obs.pose[2] - env.pose[2]) <= 0.03 + 1e-9
+            assert np.array_equal(obs.pose, env.measured_pose)
+        assert max(errors) <= 0.02 + 1e-9 and min(errors) > 0      # off, within the bound
+    with SimEnv("hallway", dt=0.1, render=False) as ideal:           # the ideal robot: acts at once, exact pose
+        ideal.reset()
+        start = ideal.pose.copy()
+        obs = ideal.step((0.5, 0.0))
+        assert ideal.pose[0] - start[0] == pytest.approx(0.05) and np.array_equal(obs.pose, ideal.pose)

@@ -221,10 +221,10 @@ class HoldCheck:
         return _no_nan((margin(tail) - e).amin(-1)) - self._tail_threshold + self.threshold
 
     def committed(self, value, arc: Tensor, actions: Tensor, velocity: Tensor) -> Tensor:
-        """What holding each action on ``(B, C)`` [m]: the smallest value at the corners of the disturbance box
-        after the hold and :attr:`tail_periods` more periods of the same command — by then the ramp has reached
-        it. A ramped base barely moves in one period, so one period's successor cannot tell a command that
-        leads away from one that stays; this is what the filter ranks replacements by."""
+        """Where each action leads ``(B, C)`` [m]: the smallest value at the corners of the disturbance box after
+        the hold and :attr:`tail_periods` more periods of the same command — by then the ramp has reached it. A
+        ramped base barely moves in one period, so one period's successor cannot tell a command that leads away
+        from one that stays; the filter ranks replacements by the lower of the two."""
         accel = self.imperfections.accel(arc)
         w_end = velocity_after(velocity[:, None, :].to(arc), actions.to(arc), accel, self.dt)
         end = drive(arc[..., -1, :], w_end, actions.to(arc)[..., None, :], [self.dt * self.tail_periods],
