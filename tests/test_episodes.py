@@ -2,6 +2,8 @@
 mapping, box regions, the hardware config, a collision that ends the episode, commands read from stdin."""
 import io
 
+import pytest
+
 from safelang.config import compose as compose_config
 from safelang.run import run
 from safelang.runtime.loop import Episode
@@ -43,7 +45,9 @@ def test_box_regions_in_the_loop_cover_the_rug(tmp_path):
 def test_the_hardware_config_runs_with_its_camera_speeds_and_level(tmp_path):
     results = run(compose("config=hardware", "sim.max_time=3"), tmp_path)
     assert results["complete"] and not results["collided"]
-    assert results["filter_level"]["level_m"] == 0.15 and results["steps"] == 30
+    level = results["filter_level"]
+    assert level["level_m"] == 0.23 and level["minimum_m"] == pytest.approx(0.208, abs=1e-3) and results["steps"] == 30
+    assert level["base"] == {"delay_s": 0.1, "pose_error_m": 0.02, "heading_error_rad": 0.03, "accel_limits": [1.0, 3.0]}
 
 
 def test_a_collision_ends_the_episode_when_asked(tmp_path):

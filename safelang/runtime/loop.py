@@ -434,7 +434,9 @@ class Episode:
                     "value_staleness_s": {"max": self.max_staleness, "final": self.staleness(rows[-1]["t"]) if rows else 0.0},
                     "filter_level": None if self.filter is None else
                     {"level_m": self.filter.level, "minimum_m": self.filter.minimum_level,
-                     "base": dataclasses.asdict(self.filter.imperfections)},
+                     "base": {**dataclasses.asdict(self.filter.imperfections), "accel_limits": None if
+                              self.filter.imperfections.accel_limits is None else
+                              list(self.filter.imperfections.accel_limits)}},
                     "iou": iou(semantic, truth) if lang and truth is not None else None,
                     "area_ratio": area_ratio(semantic, truth) if lang and truth is not None else None,
                     "ground_truth": None if self.truth_check is None else self.truth_check.changes,
