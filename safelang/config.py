@@ -146,7 +146,7 @@ SCHEMA: dict[str, Rule] = {
     "planner.noise_mu": Rule("pair", optional=True), "planner.smoothing": Rule("numbers", optional=True),
     "planner.cost": Rule("costs"), "planner.avoid_value_unsafe": FLAG,
     "planner.heading_cells": integer(0, required=False),
-    "brt.backend": choice(ex.BACKENDS), "brt.theta_cells": integer(1),
+    "brt.backend": choice(ex.BACKENDS), "brt.theta_cells": integer(4),      # fewer heading cells is no unicycle
     "brt.checkpoint": Rule("text", optional=True, required=False),
     "brt.cache": Rule("text", optional=True, required=False),
     "brt.sampled_data.enabled": Rule("flag", required=False),
@@ -296,7 +296,7 @@ def _check(cfg, key: str, rule: Rule, value) -> None:
     special = {"device": lambda: _device(cfg), "scene": lambda: None if _get(cfg, "env.name") == "sequence" else _scene(cfg),
                "commands": lambda: _commands(value), "costs": lambda: _costs(value),
                "transform": lambda: _transform(key, value),
-               "level": lambda: None if value == "auto" else positive().check(key, value),
+               "level": lambda: None if value == "auto" else _level(key, value),
                "dataclass": lambda: _dataclass_fields(key, value, SolverSettings if key == "brt.settings" else TrainSettings)}
     if rule.kind in special:
         special[rule.kind]()
@@ -342,6 +342,11 @@ def _device(cfg) -> None:
         ex.device(cfg)
     except ValueError as e:
         raise ConfigError(str(e)) from None
+
+
+def _level(key: str, value) -> None:
+    if not _is_number(value) or not value > 0:
+        raise ConfigError(f"{key}={value!r}: must be a number > 0 [m] or auto (the sound minimum + 2 cm)")
 
 
 def _brt(cfg) -> None:
