@@ -324,12 +324,17 @@ class SafetyFilter:
         """``(contact, successor)`` bounds ``(B, C)`` of actions ``(B, C, 2)`` starting to act at (predicted)
         states ``(B, 3)`` with executed ``velocity`` ``(B, 2)``; ``origin`` ``(B, 3)``: the measured poses
         (:class:`HoldCheck`), with the backend's margin and value."""
+        return self._certify(s, actions, velocity, origin)[:2]
+
+    def _certify(self, s: Tensor, actions: Tensor, velocity: Tensor | None, origin: Tensor | None
+                 ) -> tuple[Tensor, Tensor, Tensor]:
+        """:meth:`certify` and the arcs ``(B, C, J, 3)`` it tested."""
         arc = self.check.arc(s, actions, velocity)
         contact = self.check.contact(self.backend.margin, arc, origin)
         if self.check.tail_periods and velocity is not None:
             contact = torch.minimum(contact, self.check.brake_tail(self.backend.margin, arc, actions, velocity, origin,
                                                                    self.fallback()))
-        return contact, self.check.successor(self.backend.value, arc, origin)
+        return contact, self.check.successor(self.backend.value, arc, origin), arc
 
     def _history(self, n: int) -> tuple[Tensor, Tensor]:
         """``(pending (n, m, 2), velocity (n, 2))``, started at rest on the first call."""
@@ -386,11 +391,10 @@ class SafetyFilter:
         # a non-finite optimum (no gradient off the grid) certifies to -inf and is never chosen
         optimal = self.dynamics.optimal_control(s, self.backend.gradient(s))
         cand = torch.cat([self._lattice.expand(len(s), -1, -1), optimal[:, None], fallback[:, None]], 1)
-        contact, successor = self.certify(s, cand, velocity, origin)
+        contact, successor, arc = self._certify(s, cand, velocity, origin)
         passes = contact > self.threshold
         rank = successor
         if self.check.tail_periods and velocity is not None:      # a ramped base: where each command leads
-            arc = self.check.arc(s, cand, velocity)
             rank = torch.minimum(successor, self.check.committed(self.backend.value, arc, cand, velocity))
         score = torch.where(passes, rank, torch.tensor(float("-inf")))
         # no action passes (A) on the rim of F̂ (closer than the contact threshold, not in it): the best

@@ -109,7 +109,7 @@ class Adversary:
             return torch.stack([hi[0].expand(n), w], -1)
         if kind == "swerve":
             return torch.stack([hi[0].expand(n), (hi[1] if step % 2 else lo[1]).expand(n)], -1)
-        raise ValueError(f"nominal adversary {kind!r}: choose from {NOMINALS}")
+        _known(kind, NOMINALS, "nominal adversary")
 
     def _bearing(self, pose: Tensor) -> Tensor:
         """The direction [rad] from each pose to its nearest footprint point."""
@@ -161,17 +161,19 @@ class Adversary:
         end = torch.cat([kin[:, -1, :2] + pushed, kin[:, -1, 2:]], -1)
         return end, worst
 
-    def _lookahead(self, pose: Tensor, action: Tensor, delayed: bool = False) -> Tensor:
+    def _lookahead(self, pose: Tensor, action: Tensor, delayed: bool = False, rows: Tensor | None = None) -> Tensor:
         """The constant disturbance (of eight) that hurts most — over this hold, or (``delayed``) over the
         delay and the hold, until ``action`` has acted: the lowest of the exact clearance on the way and the
-        value at the end."""
-        if self.base.velocity.shape[0] != len(pose):
+        value at the end. ``rows``: which robots of the world's batch ``pose`` are (default: all of them)."""
+        if rows is None and self.base.velocity.shape[0] != len(pose):
             self.base.reset(len(pose))
+        pending, velocity = (self.base.pending, self.base.velocity) if rows is None else \
+            (self.base.pending[rows], self.base.velocity[rows])
         m, first = self.base.pipe
-        queue = torch.cat([self.base.pending, action.to(pose)[:, None, :]], 1)                # (B, m + 1, 2)
+        queue = torch.cat([pending, action.to(pose)[:, None, :]], 1)                          # (B, m + 1, 2)
         spans = [first] + [self.dt] * m if delayed and m else next_period(self.base.pipe, self.dt)
         times = [sum(spans) * (j + 1) / self.substeps for j in range(self.substeps)]
-        kin = drive(pose, self.base.velocity, queue[:, :len(spans)], spans, times, self.world.accel(pose))[0]
+        kin = drive(pose, velocity, queue[:, :len(spans)], spans, times, self.world.accel(pose))[0]
         t = torch.tensor(times, dtype=torch.float64)
         n, k = len(pose), len(self._pushes)
         xy = kin[:, None, :, :2] + t[None, None, :, None] * self._pushes[None, :, None, :]      # (B, 8, J, 2)
@@ -189,11 +191,10 @@ class Adversary:
                   ) -> dict[tuple[str, str], RolloutStats]:
         """Every (nominal, disturbance) case from each of ``starts`` ``(R, 3)``, ``steps`` holds each, as one
         batch of robots (one filter call per period); the filter's command history is reset first."""
-        for d in disturbances:
-            if d not in DISTURBANCES:
-                raise ValueError(f"disturbance {d!r}: choose from {DISTURBANCES}")
+        for kind in disturbances:
+            _known(kind, DISTURBANCES, "disturbance")
         for kind in nominals:
-            self.nominal(kind, starts[:1].double())
+            _known(kind, NOMINALS, "nominal adversary")
         cases = [(nk, dk) for nk in nominals for dk in disturbances]
         r = len(starts)
         pose = starts.double().repeat(len(cases), 1)
@@ -223,7 +224,7 @@ class Adversary:
                 elif kind == "corners":
                     d[rows] = self.dyn.d_max * torch.as_tensor(self.rng.choice([-1.0, 1.0], size=(len(rows), 2)))
                 else:
-                    d[rows] = self._lookahead_rows(pose, action, rows, kind == "delayed")
+                    d[rows] = self._lookahead(pose[rows], action[rows], kind == "delayed", rows)
             pose, w = self._advance(pose, action, d, feedback)
             worst = np.minimum(worst, w)
         out = {}
@@ -233,12 +234,7 @@ class Adversary:
                                      float(active[rows].sum()) / (steps * r))
         return out
 
-    def _lookahead_rows(self, pose: Tensor, action: Tensor, rows: Tensor, delayed: bool) -> Tensor:
-        """:meth:`_lookahead` for a subset of the batch, against its own slice of the world's history."""
-        pending, velocity = self.base.pending, self.base.velocity
-        self.base.pending, self.base.velocity = pending[rows], velocity[rows]
-        try:
-            return self._lookahead(pose[rows], action[rows], delayed)
-        finally:
-            self.base.pending, self.base.velocity = pending, velocity
 
+def _known(kind: str, options: Sequence[str], what: str) -> None:
+    if kind not in options:
+        raise ValueError(f"{what} {kind!r}: choose from {options}")
