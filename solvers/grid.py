@@ -109,28 +109,23 @@ class Grid:
         flat_s = s.reshape(-1, self.ndim)
         inside = self.contains(flat_s)
         pos = self.position(torch.nan_to_num(flat_s))
-        lower, frac = [], []
-        for d in range(self.ndim):
+        index = weight = None
+        for d in range(self.ndim):          # corner bit d of the flat corner number selects lower/upper in dim d
             i0 = torch.floor(pos[:, d])
             if d not in self.periodic_dims:
                 i0 = i0.clamp(0, self.shape[d] - 2)
-            lower.append(i0.long())
-            frac.append((pos[:, d] - i0).clamp(0.0, 1.0))
-        strides = [math.prod(self.shape[d + 1:]) for d in range(self.ndim)]
-        index, weight = [], []
-        for corner in range(2 ** self.ndim):
-            flat_index = torch.zeros_like(lower[0])
-            w = torch.ones_like(frac[0])
-            for d in range(self.ndim):
-                bit = (corner >> d) & 1
-                idx = lower[d] + bit
-                if d in self.periodic_dims:
-                    idx = torch.remainder(idx, self.shape[d])
-                flat_index = flat_index + idx * strides[d]
-                w = w * (frac[d] if bit else 1.0 - frac[d])
-            index.append(flat_index)
-            weight.append(w)
-        return torch.stack(index, -1), torch.stack(weight, -1), inside
+            frac = (pos[:, d] - i0).clamp(0.0, 1.0)
+            pair = torch.stack([i0.long(), i0.long() + 1], -1)                       # (P, 2)
+            if d in self.periodic_dims:
+                pair = torch.remainder(pair, self.shape[d])
+            pair = pair * math.prod(self.shape[d + 1:])
+            w = torch.stack([1.0 - frac, frac], -1)
+            if index is None:
+                index, weight = pair, w
+            else:
+                index = (pair[:, :, None] + index[:, None, :]).flatten(1)
+                weight = (w[:, :, None] * weight[:, None, :]).flatten(1)
+        return index, weight, inside
 
     def interpolate(self, values: Tensor, s: Tensor, outside: float = float("nan")) -> Tensor:
         """Multilinear interpolation of grid ``values`` ``(*shape, *extra)`` at states ``(..., ndim)``.

@@ -18,6 +18,11 @@ from solvers.grid import Grid, signed_distance  # noqa: E402
 torch.set_num_threads(max(1, min(2, torch.get_num_threads())))
 
 
+# the suite's episodes run the eager HJI step: compiling each scene's grid would cost ~10 s a shape;
+# tests/test_solver_compiled.py checks the compiled step against the eager one
+os.environ.setdefault("SAFELANG_COMPILE", "false")
+
+
 @pytest.fixture(scope="session", autouse=True)
 def value_cache(tmp_path_factory):
     """A fresh value cache per test session (shared by its tests and their subprocesses): never the user's,

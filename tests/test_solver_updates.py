@@ -7,7 +7,7 @@ import torch
 
 from solvers.dynamics import Unicycle3D
 from solvers.grid import Grid, signed_distance
-from solvers.hji import HJISolver, SolveResult
+from solvers.hji import HJISolver, SolveResult, integrate
 
 DYN = Unicycle3D(0.1, 1.0, 1.0, 0.1)
 
@@ -218,3 +218,23 @@ def test_an_unconverged_solve_returns_the_lower_envelope_of_its_last_seconds(tin
     assert torch.equal(HJISolver(DYN, grid, envelope=0.0).solve(g_old).values, cold.values)   # converged: as before
     with pytest.raises(ValueError, match="envelope"):
         HJISolver(DYN, grid, envelope=-1.0)
+
+
+def test_a_settled_limit_cycle_stops_the_solve_with_its_lower_envelope(tiny, monkeypatch):
+    """A scheme that alternates between two states forever never passes the step-to-step test; once the lower
+    envelopes of two successive ``envelope``-long spans of τ agree, the solve stops, converged, and publishes
+    the envelope (each node's lower value of the cycle), long before max_tau."""
+    grid, _, g_old, _, _, _ = tiny
+    solver = HJISolver(DYN, grid, max_tau=30.0, envelope=4 * HJISolver(DYN, grid).dt)
+    g = solver.prepare_margin(g_old)
+    a, b = g.clamp(max=0.15), g.clamp(max=0.15) - 0.01 * (g.abs() < 0.2)      # the cycle's two states
+    calls = {"n": 0}
+
+    def alternate(work, margin, dt):
+        calls["n"] += 1
+        return (a if calls["n"] % 2 else b).clone()
+
+    monkeypatch.setattr(integrate.WindowIntegrator, "step", lambda self, work, margin, dt: alternate(work, margin, dt))
+    result = solver.solve(g_old)
+    assert result.converged and result.tau < 4 * solver.settings.envelope + 1e-6
+    assert torch.equal(result.values, torch.minimum(a, b))

@@ -19,8 +19,11 @@ settings:
                            # envelope over tau 20-22 s is within 4.5 mm of the one over 30-40 s (the last step at
                            # 30 s, published before, was 1.2 cm above it)
   margin_cap: 0.5          # exact for every level below the cap; the filter acts near 0.1
-  local: true              # warm starts recompute a growing window around the change
-  compile: false           # torch.compile the RK step (faster repeated solves, seconds to compile)
+  local: auto              # warm starts recompute a growing window around the change (eager step) or the whole
+                           # grid (compiled step: one shape, compiled once)
+  compile: ${oc.decode:${oc.env:SAFELANG_COMPILE,true}}   # torch.compile the RK step: ~5x faster per step on
+                           # the CPU; ~10 s to compile once per grid shape and machine (inductor's disk cache;
+                           # the first update compiles before the robot starts); eager if it cannot compile
 sampled_data:              # correct the solution to the value of the held-action (10 Hz) game near the filter level
   enabled: true
   band: 0.3                # m above filter.level: the nodes corrected (the rest do not change what the filter does)

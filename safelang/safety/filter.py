@@ -204,7 +204,13 @@ class HoldCheck:
     def contact(self, margin, arc: Tensor, origin: Tensor | None = None) -> Tensor:
         """Test (A)'s bound ``(B, C)`` [m] on held arcs: the smallest ``g(arc(t_j)) − E(t_j)`` over the
         hold (compare with :attr:`threshold`); ``origin`` ``(B, 3)`` is the measured pose; NaN is ``-inf``."""
-        return _no_nan((margin(arc) - self._error(arc, origin)).amin(-1))
+        return self.contact_from(margin(arc), arc, origin)
+
+    def contact_from(self, samples: Tensor, arc: Tensor | None = None, origin: Tensor | None = None) -> Tensor:
+        """:meth:`contact` from the margin at the arc's samples ``(B, C, J)`` (the ``arc`` is needed only for
+        the heading error's chord, with an ``origin``)."""
+        error = self._reach.to(samples) if arc is None or origin is None else self._error(arc, origin)
+        return _no_nan((samples - error).amin(-1))
 
     def brake_tail(self, margin, arc: Tensor, actions: Tensor, velocity: Tensor, origin: Tensor | None = None,
                    fallback: Tensor | None = None) -> Tensor:

@@ -8,6 +8,7 @@ the same arithmetic as a full solve, restricted to the box.
 """
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 from typing import Callable, Sequence
@@ -19,6 +20,8 @@ from solvers.dynamics import ControlAffineDynamics
 from solvers.grid import Grid
 from solvers.hji.derivatives import pad_extrapolate, pad_periodic, scheme as get_scheme
 from solvers.hji.hamiltonian import lax_friedrichs_rate
+
+log = logging.getLogger(__name__)
 
 Bounds = tuple[tuple[int, int], ...]
 
@@ -100,7 +103,7 @@ class WindowIntegrator:
             dynamo = torch._dynamo.config
             dynamo.recompile_limit = max(dynamo.recompile_limit, 256)
             dynamo.accumulated_recompile_limit = max(dynamo.accumulated_recompile_limit, 4096)
-            self.fused_step = torch.compile(self.step, dynamic=False)
+            self.fused_step = _eager_on_failure(torch.compile(self.step, dynamic=False), self.step)
 
     def rate(self, work: Tensor) -> Tensor:
         """``dV/dτ`` on the window ``(*window_shape)`` from the working tensor (window + ghost cells)."""
@@ -148,6 +151,24 @@ class WindowIntegrator:
             v3 = vh + dt * self.rate(stage(vh))
             new = v0 / 3.0 + (2.0 / 3.0) * v3
         return torch.minimum(new, margin)
+
+
+def _eager_on_failure(compiled: Callable, eager: Callable) -> Callable:
+    """``compiled`` until it fails to compile (no C++ compiler, an unsupported platform): then, with one
+    warning, ``eager`` — the same arithmetic, slower."""
+    state = {"step": compiled}
+
+    def step(*args):
+        try:
+            return state["step"](*args)
+        except Exception as e:          # inductor's errors have no common base class below Exception
+            if state["step"] is eager:
+                raise
+            log.warning("torch.compile of the HJI step failed (%s: %s); using the eager step", type(e).__name__, e)
+            state["step"] = eager
+            return eager(*args)
+
+    return step
 
 
 def stable_time_step(dynamics: ControlAffineDynamics, grid: Grid, cfl: float) -> float:

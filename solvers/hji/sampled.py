@@ -22,6 +22,7 @@ correction warm-starts the sweeps (``init``).
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -30,6 +31,10 @@ import torch
 from torch import Tensor
 
 from solvers.grid import Grid
+
+PROPAGATE = 0.5
+"""A lowered node is passed on to the nodes it is a successor of once it has dropped by more than this times
+``tol`` since it was last passed on (sampled_data_value)."""
 
 
 @dataclass
@@ -46,25 +51,96 @@ class SampledDataResult:
     seconds: float
 
 
-def sampled_data_value(values: Tensor, grid: Grid, hold: Callable[[Tensor, Tensor, Tensor], Tensor],
-                       actions: Tensor, dt: float, corners: Tensor, contact: Callable[[Tensor, Tensor], Tensor],
-                       threshold: float, level: float, band: tuple[float, float], tol: float = 1e-3,
-                       max_sweeps: int = 300, init: Tensor | None = None) -> SampledDataResult:
+class ShiftedStencils:
+    """Interpolation stencils on ``target`` of points at fixed offsets from solver-grid nodes, for dynamics
+    that are invariant to translation in ``(x, y)``: the points of node ``(i, j, k)`` are those of a reference
+    node ``(i₀, j₀, k)`` shifted by ``(i − i₀, j − j₀)`` cells, so their stencils are computed once per class
+    ``k`` (the node's index in the grid's remaining dimensions) and shifted by a flat offset per node. Rows whose
+    points come within a cell of ``target``'s ``(x, y)`` edges are computed directly (edge clamping and the
+    inside test do not shift).
+
+    Args:
+        grid: the solver grid whose nodes the points start from (``(x, y)`` first).
+        target: the grid interpolated on (``grid`` itself, or its ``(x, y)`` plane), same ``(x, y)`` nodes.
+        pattern: ``(K, Q, target.ndim)`` the points of the reference node of each class ``k``, ``K`` =
+            ``prod(grid.shape[2:])``.
+    """
+
+    def __init__(self, grid: Grid, target: Grid, pattern: Tensor) -> None:
+        self.grid, self.target = grid, target
+        self.classes = math.prod(grid.shape[2:])
+        self.ref = (grid.shape[0] // 2, grid.shape[1] // 2)
+        self.pattern = pattern
+        index, weight, inside = target.stencil(pattern)
+        k, q = pattern.shape[:2]
+        self.index, self.weight = index.reshape(k, q, -1), weight.reshape(k, q, -1)
+        self.inside = inside.reshape(k, q)
+        self.pos = target.position(pattern)[..., :2]                              # (K, Q, 2) fractional cells
+        n = torch.tensor(target.shape[:2], dtype=self.pos.dtype)
+        # the reference stencils are valid to shift only where they were not clamped at an edge
+        self.usable = ((self.pos >= 0) & (self.pos < n - 1)).all(-1).all(-1)        # (K,)
+        self.strides = (math.prod(target.shape[1:]), math.prod(target.shape[2:]))
+        # per dimension of ``target``, how many nodes from its node a stencil node lies at most
+        own = grid.states[self.ref].reshape(-1, 1, grid.ndim)[..., :target.ndim]          # (K, 1, d)
+        offset = (target.position(pattern) - target.position(own.expand_as(pattern))).abs()
+        for d in target.periodic_dims:
+            offset[..., d] = torch.minimum(offset[..., d], target.shape[d] - offset[..., d])
+        self.reach = [int(x) + 1 for x in offset.flatten(0, 1).amax(0).floor().tolist()]
+
+    def __call__(self, nodes: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """``(index (N, Q, 2^d), weight (N, Q, 2^d), inside (N, Q))`` for flat solver-grid node indices ``nodes``."""
+        per_x = math.prod(self.grid.shape[1:])
+        ix, rest = nodes // per_x, nodes % per_x
+        iy, k = rest // self.classes, rest % self.classes
+        di, dj = ix - self.ref[0], iy - self.ref[1]
+        index = self.index[k] + (di * self.strides[0] + dj * self.strides[1])[:, None, None]
+        weight = self.weight[k]
+        pos = self.pos[k] + torch.stack([di, dj], -1)[:, None, :].to(self.pos)      # (N, Q, 2)
+        n = torch.tensor(self.target.shape[:2], dtype=pos.dtype)
+        inside = self.inside[k] & ((pos >= 0) & (pos <= n - 1)).all(-1)
+        edge = ~(self.usable[k] & ((pos >= 0) & (pos < n - 1)).all(-1).all(-1))
+        if edge.any():
+            rows = torch.nonzero(edge).squeeze(-1)
+            shift = torch.zeros(len(rows), 1, self.target.ndim, dtype=self.pattern.dtype)
+            shift[..., 0, 0] = di[rows].to(shift) * self.grid.spacing[0]
+            shift[..., 0, 1] = dj[rows].to(shift) * self.grid.spacing[1]
+            i, w, ok = self.target.stencil(self.pattern[k[rows]] + shift)
+            index[rows] = i.reshape(len(rows), *index.shape[1:])
+            weight[rows] = w.reshape(len(rows), *weight.shape[1:])
+            inside[rows] = ok.reshape(len(rows), -1)
+        return index, weight, inside
+
+
+@dataclass
+class HeldActionGame:
+    """What the correction needs of the held-action game on the grid: ``successors`` — the stencils of each
+    node's ``actions × corners`` successor points (:class:`ShiftedStencils`, action-major) — and ``contact``:
+    ``contact(nodes (N,)) -> (N, actions)``, the clearance lower bound of each hold (test (A))."""
+
+    successors: ShiftedStencils
+    actions: int
+    contact: Callable[[Tensor], Tensor]
+
+
+def sampled_data_value(values: Tensor, grid: Grid, game: HeldActionGame, threshold: float, level: float,
+                       band: tuple[float, float], tol: float = 1e-3, max_sweeps: int = 300,
+                       init: Tensor | None = None) -> SampledDataResult:
     """Lower ``values`` to the sampled-data value (module docstring).
 
     Args:
         values: the continuous-time value on ``grid`` [m].
-        hold: ``hold(s (..., n), a (..., m), t (J,)) -> (..., J, n)``, the exact held motion.
-        actions: ``(A, m)`` the action set.
-        dt: the hold [s].
-        corners: ``(C, n)`` offsets of the disturbance displacement box corners over ``dt``.
-        contact: ``contact(s (N, n), actions (N, A, m)) -> (N, A)``, the clearance lower bound of each hold.
+        game: the held actions' successor stencils and contact bounds (:class:`HeldActionGame`).
         threshold, level: the filter's contact threshold and level [m].
         band: nodes with ``band[0] < V ≤ band[1]`` are corrected; the others are frozen.
         tol: stop when a sweep lowers no node by more than this [m].
         init: the correction of a value ``V_old ≥ V`` (a grown failure set): the sweeps start from
             ``min(V, init)``, which lies between the answer and ``V``, so they converge to the same answer in
             fewer sweeps.
+
+    Each sweep after the first recomputes only the nodes one of whose successor stencils holds a node that
+    has dropped by more than ``PROPAGATE · tol`` since it was last passed on: every other node's inputs moved
+    by less than that (interpolation weights are convex), so at the end every node is consistent with its
+    successors to within ``(1 + PROPAGATE) · tol`` — the Jacobi iteration on far fewer rows.
     """
     start = time.perf_counter()
     v0 = values.reshape(-1)
@@ -74,24 +150,48 @@ def sampled_data_value(values: Tensor, grid: Grid, hold: Callable[[Tensor, Tenso
         w[nodes] = torch.minimum(w[nodes], init.reshape(-1)[nodes].to(w.dtype))
     if len(nodes) == 0:
         return SampledDataResult(values.clone(), 0, 0, 0, 0.0, True, time.perf_counter() - start)
-    s = grid.states.reshape(-1, grid.ndim)[nodes]
-    a = actions.to(s).expand(len(s), *actions.shape)
-    succ = hold(s[:, None, :].expand(len(s), len(actions), s.shape[-1]), a, torch.tensor([dt], dtype=s.dtype, device=s.device))[..., 0, :]
-    points = succ[:, :, None, :] + corners.to(s)                                         # (N, A, C, n)
-    index, weight, inside = grid.stencil(points)
-    cap = contact(s, a) - threshold + level                                              # (N, A)
-    shape = points.shape[:-1]
+    index, weight, inside = game.successors(nodes)                                     # (N, A·C, 2^n)
+    cap = game.contact(nodes) - threshold + level                                        # (N, A)
+    reach = game.successors.reach
     floor = float(v0.min())     # off-grid successors are failure; a finite floor keeps interpolation NaN-free
     converged, sweeps, ninf = False, 0, torch.tensor(float("-inf"), dtype=w.dtype, device=w.device)
+    rows = torch.arange(len(nodes), device=w.device)
+    sent = w.clone()
     for sweeps in range(1, max_sweeps + 1):
-        successor = torch.where(inside, (w[index] * weight).sum(-1), ninf).reshape(shape).amin(-1)
-        best = torch.minimum(successor, cap).amax(-1)
-        new = torch.minimum(w[nodes], best).clamp(min=floor)      # -inf (every hold leaves the grid) → floor
-        decrease = float((w[nodes] - new).max())
-        w[nodes] = new
+        every = len(rows) == len(nodes)
+        pick = (lambda x: x) if every else (lambda x: x.index_select(0, rows))
+        at = pick(nodes)
+        successor = torch.where(pick(inside), (w.take(pick(index)) * pick(weight)).sum(-1), ninf)
+        best = torch.minimum(successor.reshape(len(rows), game.actions, -1).amin(-1), pick(cap)).amax(-1)
+        old = w[at]
+        new = torch.minimum(old, best).clamp(min=floor)      # -inf (every hold leaves the grid) → floor
+        decrease = float((old - new).max()) if len(rows) else 0.0
+        w[at] = new
         if decrease < tol:
             converged = True
             break
+        lowered = torch.zeros(v0.shape, dtype=torch.bool, device=w.device)
+        moved = sent[at] - new > PROPAGATE * tol
+        lowered[at[moved]] = True
+        sent[at[moved]] = new[moved]
+        rows = torch.nonzero(_dilate(lowered.reshape(grid.shape), reach, grid.periodic_dims).reshape(-1)[nodes]).squeeze(-1)
+
     lowered = v0[nodes] - w[nodes]
     return SampledDataResult(w.reshape(values.shape), sweeps, len(nodes), int((lowered > tol).sum()),
                              float(lowered.max()), converged, time.perf_counter() - start)
+
+
+def _dilate(mask: Tensor, reach: list[int], periodic: tuple[int, ...]) -> Tensor:
+    """``mask`` (bool, grid-shaped) grown by ``reach[d]`` nodes along each dimension (wrapping periodic ones)."""
+    out = mask
+    for d, r in enumerate(reach):
+        n = out.shape[d]
+        grown = out.clone()
+        for k in range(1, min(r, n - 1) + 1):
+            if d in periodic:
+                grown |= out.roll(k, d) | out.roll(-k, d)
+            else:
+                grown.narrow(d, k, n - k).logical_or_(out.narrow(d, 0, n - k))
+                grown.narrow(d, 0, n - k).logical_or_(out.narrow(d, k, n - k))
+        out = grown
+    return out

@@ -78,7 +78,7 @@ class SolverSettings:
     max_tau: float = 30.0
     envelope: float = 2.0
     margin_cap: float | None = None
-    local: bool = True
+    local: bool | str = True
     local_halo: float = 0.2
     edge_tol: float | None = None
     grow_fraction: float = 0.25
@@ -96,6 +96,8 @@ class SolverSettings:
         scheme(self.scheme)                      # raises on an unknown name
         if self.time_order not in (1, 2, 3):
             raise ValueError(f"time_order must be 1, 2 or 3, got {self.time_order}")
+        if self.local not in (True, False, "auto"):
+            raise ValueError(f"local must be true, false or 'auto', got {self.local!r}")
         if self.margin_cap is not None and not self.margin_cap > 0:
             raise ValueError(f"margin_cap must be positive or None, got {self.margin_cap}")
 
@@ -117,7 +119,9 @@ class HJISolver:
             hallway with the rug, ±5 mm with a period near 1 s on ~800 band nodes close to the filter's level)
             the published value is the conservative side of the cycle. 0 returns the last step.
         margin_cap: solve with ``min(g, margin_cap)`` (exact for all levels below the cap; module docstring).
-        local: let warm starts after a growing failure set recompute only a window around the change.
+        local: let warm starts after a growing failure set recompute only a window around the change;
+            ``'auto'``: windows for the eager step, the whole grid for a compiled one (one shape, compiled
+            once, instead of one per window size).
         local_halo: initial window margin around the changed cells [m].
         edge_tol: a window face moves outward while values within a stencil width of it (on the band, with
             ``convergence='band'``) changed by more than
@@ -190,6 +194,13 @@ class HJISolver:
                            seconds=time.perf_counter() - start, margin=g, strategy=strategy,
                            window=window.bounds if strategy == "local" else None, note=note)
 
+    def warm_up(self) -> None:
+        """With ``compile``: compile the whole grid's step now (seconds; once per shape and machine, cached on
+        disk by inductor), so that the first solve that needs it does not pay for it."""
+        if self.settings.compile:
+            g = torch.zeros(self.grid.shape, dtype=self.grid.dtype, device=self.grid.device)
+            self._integrator(Window.full(self.grid)).fused_step(g.clone(), g, self.dt)
+
     # --- internals ---------------------------------------------------------------------------------------
     def _plan_update(self, init: SolveResult, g: Tensor):
         if tuple(init.values.shape) != self.grid.shape:
@@ -205,7 +216,8 @@ class HJISolver:
             return init.values, old, full, "unchanged", "the margin did not change"
         g = torch.where(grew, g, old)      # sub-tolerance differences (distance-transform rounding) are no change
         values = torch.minimum(init.values.to(g), g)
-        if not self.settings.local:
+        local = self.settings.local
+        if not local or (local == "auto" and self.settings.compile):
             return values, g, full, "warm", "the failure set grew: warm start from min(V_old, g_new)"
         window = self._bounding_window(grew)
         return values, g, window, "local", "the failure set grew: local update around the changed cells"
@@ -257,6 +269,9 @@ class HJISolver:
         snapshot = work if full else work[integ.inner].clone()
         next_check = s.check_every
         lowest = None                  # the lower envelope of the last ``envelope`` s before max_tau
+        cycles = horizon is None and s.envelope > 0
+        span, previous_span, span_end = None, None, s.envelope   # lower envelopes of successive spans of τ
+        cycled = False
         while tau < limit - 1e-9:
             h = min(self.dt, limit - tau)
             new = integ.fused_step(work, g_window, self.dt) if h == self.dt else integ.step(work, g_window, h)
@@ -267,6 +282,14 @@ class HJISolver:
             tau, its = tau + h, its + 1
             if horizon is None and s.envelope and tau > limit - s.envelope - 1e-9:
                 lowest = new.clone() if lowest is None else torch.minimum(lowest, new)
+            if cycles:
+                span = new.clone() if span is None else torch.minimum(span, new)
+                if tau >= span_end - 1e-9:
+                    # a limit cycle has settled when its lower envelope no longer moves from span to span
+                    if previous_span is not None and self._converged(previous_span, span):
+                        converged = cycled = True
+                        break
+                    previous_span, span, span_end = span, None, span_end + s.envelope
             if tau >= next_check - 1e-9 or tau >= limit - 1e-9:
                 next_check += s.check_every
                 if reference is not None and not full:
@@ -278,11 +301,12 @@ class HJISolver:
                 snapshot = new
                 if converged and horizon is None:
                     break
-        if lowest is not None and not converged and grown is None:      # gave up at max_tau
+        envelope = span if cycled else lowest if (lowest is not None and not converged and grown is None) else None
+        if envelope is not None:        # a settled limit cycle, or given up at max_tau: the conservative side
             if full:
-                work = lowest
+                work = envelope
             else:
-                work[integ.inner] = lowest
+                work[integ.inner] = envelope
         if full:
             return work, its, tau, converged, None
         out = values.clone()

@@ -30,7 +30,7 @@ from torch import Tensor
 
 from solvers.dynamics import ControlAffineDynamics
 from solvers.grid import Grid
-from solvers.hji.sampled import SampledDataResult, sampled_data_value
+from solvers.hji.sampled import HeldActionGame, SampledDataResult, ShiftedStencils, sampled_data_value
 
 log = logging.getLogger(__name__)
 
@@ -220,18 +220,64 @@ class BackendBase:
         """What results.json reports about this backend (``{"backend": name}`` and backend-specific keys)."""
         return {"backend": self.name}
 
+    hold = None                 # the filter's HoldCheck the published values are corrected for (None: not)
+    level: float = 0.1
+    correction_band: float = float("inf")
+    _game: "HoldGame | None" = None
 
-def correct_for_hold(values: Tensor, grid: Grid, dynamics, hold, level: float, band: float, margin: Tensor,
+    def _correct(self, values: Tensor, margin: Tensor, init: Tensor | None = None) -> SampledDataResult:
+        """:func:`correct_for_hold` of ``values`` for :attr:`hold` (its stencils built on the first call)."""
+        if self._game is None:
+            self._game = HoldGame(self.grid, self.dynamics, self.hold)
+        return correct_for_hold(values, self._game, self.level, self.correction_band, margin, init=init)
+
+
+class HoldGame:
+    """The held-action game of a filter's ``hold`` (a :class:`~safelang.safety.filter.HoldCheck`) on ``grid``,
+    as :func:`solvers.hji.sampled.sampled_data_value` plays it: the bang-bang actions, the successor points
+    at the corners of the disturbance box and the arcs' samples for test (A). The unicycle is invariant to
+    translation, so their interpolation stencils are built once per heading slice
+    (:class:`~solvers.hji.sampled.ShiftedStencils`) and shifted per node at every update."""
+
+    def __init__(self, grid: Grid, dynamics, hold) -> None:
+        self.grid, self.hold = grid, hold
+        actions = hold.bang_bang_actions().to(grid.dtype)
+        ref = grid.states[grid.shape[0] // 2, grid.shape[1] // 2].reshape(-1, grid.ndim)     # (K, n)
+        a = actions.expand(len(ref), *actions.shape)
+        succ = dynamics.hold(ref[:, None, :].expand(*a.shape[:2], grid.ndim), a,
+                             torch.tensor([hold.dt], dtype=grid.dtype))[..., 0, :]          # (K, A, n)
+        points = (succ[:, :, None, :] + hold.corners.to(succ)).flatten(1, 2)              # (K, A·C, n)
+        self.successors = ShiftedStencils(grid, grid, points)
+        arc = hold.arc(ref, a)                                                              # (K, A, J, n)
+        self.samples = ShiftedStencils(grid, MarginQuery(grid, torch.zeros(grid.shape[:2])).plane,
+                                       arc[..., :2].flatten(1, 2))
+        self.actions, self.arc_shape = len(actions), arc.shape[1:]
+
+    def game(self, margin: Tensor) -> HeldActionGame:
+        """The game for the failure ``margin`` in force (``(nx, ny)`` or grid-shaped, the capped margin)."""
+        g = torch.as_tensor(margin, dtype=self.grid.dtype)
+        flat = (g if g.ndim == 2 else g[..., 0]).reshape(-1)
+        ninf = torch.tensor(float("-inf"), dtype=flat.dtype)
+
+        def contact(nodes: Tensor) -> Tensor:
+            index, weight, inside = self.samples(nodes)
+            samples = torch.where(inside, (flat[index] * weight).sum(-1), ninf)
+            return self.hold.contact_from(samples.reshape(len(nodes), *self.arc_shape[:-1]))
+
+        return HeldActionGame(self.successors, self.actions, contact)
+
+
+def correct_for_hold(values: Tensor, game: HoldGame, level: float, band: float, margin: Tensor,
                      init: Tensor | None = None) -> SampledDataResult:
-    """``values`` lowered to the value of the held-action game for the filter's ``hold`` (a
-    :class:`~safelang.safety.filter.HoldCheck`) and ``level``, on the nodes with ``0 < V ≤ level + band``
-    (:func:`solvers.hji.sampled.sampled_data_value`); ``margin`` is the failure margin the values are for.
-    Raises when the sweeps do not reach a fixed point (the update then fails closed: it is not published)."""
-    g = MarginQuery(grid, margin)
+    """``values`` lowered to the value of the held-action ``game`` (a filter's hold on the grid) at ``level``,
+    on the nodes with ``0 < V ≤ level + band`` (:func:`solvers.hji.sampled.sampled_data_value`); ``margin`` is
+    the failure margin the values are for. Raises when the sweeps do not reach a fixed point (the update then
+    fails closed: it is not published)."""
     floor = float(values.min())
-    result = sampled_data_value(values, grid, dynamics.hold, hold.bang_bang_actions(), hold.dt, hold.corners,
-                                lambda s, a: hold.contact(g, hold.arc(s, a)).clamp(min=floor), hold.threshold, level,
-                                band=(0.0, level + band), init=init)
+    played = game.game(margin)
+    clamped = HeldActionGame(played.successors, played.actions, lambda nodes: played.contact(nodes).clamp(min=floor))
+    result = sampled_data_value(values, game.grid, clamped, game.hold.threshold, level, band=(0.0, level + band),
+                                init=init)
     if not result.converged:        # not a fixed point: nothing certifies the filter on these values
         raise RuntimeError(f"the held-action verification did not reach a fixed point in {result.sweeps} sweeps; "
                            f"the value is not published")

@@ -7,7 +7,7 @@ from typing import Any
 
 from torch import Tensor
 
-from safelang.safety.backends.base import BackendBase, correct_for_hold
+from safelang.safety.backends.base import BackendBase
 from safelang.safety.backends.cache import ValueCache
 from solvers.dynamics import ControlAffineDynamics
 from solvers.grid import Grid
@@ -74,9 +74,8 @@ class GridBackend(BackendBase):
             return GridValue(result, result.values)
         if result.strategy == "unchanged" and self._values is not None:
             return GridValue(result, self._values)
-        correction = correct_for_hold(result.values, self.grid, self.dynamics, self.hold, self.level,
-                                      self.correction_band, result.margin,
-                                      init=self._values if result.strategy in ("warm", "local") else None)
+        correction = self._correct(result.values, result.margin,
+                                   init=self._values if result.strategy in ("warm", "local") else None)
         return GridValue(result, correction.values, correction)
 
     def _first(self, margin: Tensor) -> GridValue:
@@ -94,6 +93,7 @@ class GridBackend(BackendBase):
             self.cache.save(key, {"result": asdict(update.result), "values": update.values,
                                   "correction": None if update.correction is None else asdict(update.correction)})
             return update
+        self.solver.warm_up()           # the later updates' compiled step, before the robot needs it
         seconds = time.perf_counter() - start
         result = SolveResult(**{**entry["result"], "seconds": seconds,
                                 "note": f"read from the value cache (solved in {entry['result']['seconds']:.2f} s)"})

@@ -10,7 +10,7 @@ import torch
 from torch import Tensor
 
 from models.neural_value import MarginField, NeuralValue
-from safelang.safety.backends.base import BackendBase, correct_for_hold
+from safelang.safety.backends.base import BackendBase
 from solvers.dynamics import ControlAffineDynamics
 from solvers.grid import Grid, broadcast_margin
 from solvers.hji import ValueGrid
@@ -99,8 +99,7 @@ class NeuralBackend(BackendBase):
         values = torch.minimum(values.reshape(self.grid.shape) - delta, broadcast_margin(margin, self.grid))
         correction = None
         if self.hold is not None:
-            correction = correct_for_hold(values, self.grid, self.dynamics, self.hold, self.level,
-                                          self.correction_band, margin)
+            correction = self._correct(values, margin)
             values = correction.values
         strategy = "train" if previous is None and not self.pretrained else "fine-tune"
         return NeuralResult(model, optimizer, calibration, delta, values, margin, history.steps,
