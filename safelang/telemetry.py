@@ -53,6 +53,8 @@ class RunWriter:
                 if value is not None and math.isfinite(value):
                     self.tb.add_scalar(f"step/{key}", value, step)
             self.tb.add_scalar("step/filter_active", float(row["filter_active"]), step)
+            if "deadline_missed" in row:    # the step's compute overran the control period (results.json `deadline`)
+                self.tb.add_scalar("step/deadline_missed", float(row["deadline_missed"]), step)
 
     def scalar(self, tag: str, value: float, step: int) -> None:
         if self.tb is not None and value is not None:

@@ -95,6 +95,9 @@ def test_tensorboard_events_are_real(tmp_path):
     assert {"update/detector_s", "update/changed_cells", "update/brt_s", "update/brt_iterations"} <= scalars
     assert {"camera/detections", "map/failure_set", "map/brt_slice"} <= images
     assert len(acc.Scalars("step/plan_time_s")) == 30 and acc.Scalars("update/brt_s")[0].value > 0
+    results = json.loads((tmp_path / "results.json").read_text())
+    missed = acc.Scalars("step/deadline_missed")                        # 1 where the step overran its period
+    assert len(missed) == 30 and sum(e.value for e in missed) == results["deadline"]["missed"]
     profiled = tmp_path / "profiled"
     run(compose("config=sim_hallway", "method=plan_slam", "output.profile=true", "sim.max_time=0.5"), profiled)
     assert list(profiled.rglob("*.pt.trace.json*")), "output.profile writes a torch.profiler trace"

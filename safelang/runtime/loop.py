@@ -371,6 +371,7 @@ class Episode:
                         self.truth_check.check(env.pose, t, self.predictor.language.constraints)
                     self.max_staleness = max(self.max_staleness, row["value_staleness_s"])
                     row["step_compute_s"] = time.perf_counter() - step_start      # against the control period
+                    row["deadline_missed"] = row["step_compute_s"] > env.dt
                     rows.append(row)
                     writer.step(step, row)
                     env.report(row, self.failure, lambda: self._brt_slice(float(env.pose[2])))
