@@ -76,7 +76,7 @@ class ShiftedStencils:
         self.index, self.weight = index.reshape(k, q, -1), weight.reshape(k, q, -1)
         self.inside = inside.reshape(k, q)
         self.pos = target.position(pattern)[..., :2]                              # (K, Q, 2) fractional cells
-        n = torch.tensor(target.shape[:2], dtype=self.pos.dtype)
+        n = torch.tensor(target.shape[:2], dtype=self.pos.dtype, device=self.pos.device)
         # the reference stencils are valid to shift only where they were not clamped at an edge
         self.usable = ((self.pos >= 0) & (self.pos < n - 1)).all(-1).all(-1)        # (K,)
         self.strides = (math.prod(target.shape[1:]), math.prod(target.shape[2:]))
@@ -96,12 +96,12 @@ class ShiftedStencils:
         index = self.index[k] + (di * self.strides[0] + dj * self.strides[1])[:, None, None]
         weight = self.weight[k]
         pos = self.pos[k] + torch.stack([di, dj], -1)[:, None, :].to(self.pos)      # (N, Q, 2)
-        n = torch.tensor(self.target.shape[:2], dtype=pos.dtype)
+        n = torch.tensor(self.target.shape[:2], dtype=pos.dtype, device=pos.device)
         inside = self.inside[k] & ((pos >= 0) & (pos <= n - 1)).all(-1)
         edge = ~(self.usable[k] & ((pos >= 0) & (pos < n - 1)).all(-1).all(-1))
         if edge.any():
             rows = torch.nonzero(edge).squeeze(-1)
-            shift = torch.zeros(len(rows), 1, self.target.ndim, dtype=self.pattern.dtype)
+            shift = torch.zeros(len(rows), 1, self.target.ndim, dtype=self.pattern.dtype, device=self.pattern.device)
             shift[..., 0, 0] = di[rows].to(shift) * self.grid.spacing[0]
             shift[..., 0, 1] = dj[rows].to(shift) * self.grid.spacing[1]
             i, w, ok = self.target.stencil(self.pattern[k[rows]] + shift)

@@ -241,11 +241,11 @@ class HoldGame:
 
     def __init__(self, grid: Grid, dynamics, hold) -> None:
         self.grid, self.hold = grid, hold
-        actions = hold.bang_bang_actions().to(grid.dtype)
+        actions = hold.bang_bang_actions().to(dtype=grid.dtype, device=grid.device)
         ref = grid.states[grid.shape[0] // 2, grid.shape[1] // 2].reshape(-1, grid.ndim)     # (K, n)
         a = actions.expand(len(ref), *actions.shape)
         succ = dynamics.hold(ref[:, None, :].expand(*a.shape[:2], grid.ndim), a,
-                             torch.tensor([hold.dt], dtype=grid.dtype))[..., 0, :]          # (K, A, n)
+                             torch.tensor([hold.dt], dtype=grid.dtype, device=grid.device))[..., 0, :]   # (K, A, n)
         points = (succ[:, :, None, :] + hold.corners.to(succ)).flatten(1, 2)              # (K, A·C, n)
         self.successors = ShiftedStencils(grid, grid, points)
         arc = hold.arc(ref, a)                                                              # (K, A, J, n)
@@ -255,9 +255,9 @@ class HoldGame:
 
     def game(self, margin: Tensor) -> HeldActionGame:
         """The game for the failure ``margin`` in force (``(nx, ny)`` or grid-shaped, the capped margin)."""
-        g = torch.as_tensor(margin, dtype=self.grid.dtype)
+        g = torch.as_tensor(margin, dtype=self.grid.dtype).to(self.grid.device)
         flat = (g if g.ndim == 2 else g[..., 0]).reshape(-1)
-        ninf = torch.tensor(float("-inf"), dtype=flat.dtype)
+        ninf = torch.tensor(float("-inf"), dtype=flat.dtype, device=flat.device)
 
         def contact(nodes: Tensor) -> Tensor:
             index, weight, inside = self.samples(nodes)
