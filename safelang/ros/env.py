@@ -24,6 +24,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import signal
 import threading
 import time
 from collections import deque
@@ -140,6 +141,12 @@ class RosEnv(EnvBase):
                                   f"or `roscore`, or set ROS_MASTER_URI)")
         if not rospy.core.is_initialized():
             rospy.init_node(s.node, anonymous=False, disable_signals=True)   # Ctrl-C stays Python's
+        if (threading.current_thread() is threading.main_thread()
+                and signal.getsignal(signal.SIGINT) is signal.SIG_IGN):
+            # started in the background of a script (SIGINT inherited as ignored): a robot's node must still stop
+            # on Ctrl-C and on the SIGINT roslaunch stops it with
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+            log.info("env=ros: SIGINT was ignored by the parent process; the node stops on it again")
         self._master = master
         self.cmd_pub = rospy.Publisher(topics["cmd_vel"], Twist, queue_size=1)
         self._pubs = {"nominal": rospy.Publisher(topics["nominal"], Twist, queue_size=1),

@@ -50,7 +50,10 @@ class RosProcesses:
         """``python -m ARGS`` (or the program ``ARGS``) against the master."""
         cmd = [sys.executable, "-m", *args] if python else list(args)
         out = open(self.folder / f"{name or args[0].replace('.', '_')}.log", "w")
-        proc = subprocess.Popen(cmd, cwd=ROOT, env=self.env, stdout=out, stderr=subprocess.STDOUT)
+        # a launcher started in the background of a script inherits an ignored SIGINT; the processes it starts
+        # must still stop on the SIGINT close() sends (as roslaunch stops nodes)
+        proc = subprocess.Popen(cmd, cwd=ROOT, env=self.env, stdout=out, stderr=subprocess.STDOUT,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         self.procs.append(proc)
         return proc
 
