@@ -2,9 +2,10 @@
 
     python benchmarks/mppi.py --json out.json [--samples 1024,4096,16384] [--repeats 7] [--calls 20]
 
-Two 8 × 8 m rooms as 80 × 80 occupancy grids at 0.1 m: ``wall`` (a wall between start and goal) and
-``scattered`` (14 seeded boxes between them); cost = Σ_t distance to goal + 1e4 · occupancy (bilinear), the
-same for both tools; T = 30, dt = 0.1, Σ = diag(0.5², 0.8²), noise mean (0.3, 0), λ = 1, γ = λ, v ∈ [0, 1],
+8 × 8 m rooms as 80 × 80 occupancy grids at 0.1 m: ``wall`` (a wall between start and goal), ``scattered`` (14
+seeded boxes between them) — the two the planner was tuned on — and ``random:SEED`` pillar maps it was not;
+cost = Σ_t distance to goal + 1e4 · occupancy, looked up bilinearly or in the containing cell (``--lookups``),
+the same form for both tools; T = 30, dt = 0.1, Σ = diag(0.5², 0.8²), noise mean (0.3, 0), λ = 1, γ = λ, v ∈ [0, 1],
 |ω| ≤ 1; torch.set_num_threads(2). Timing: per map and K, ``--repeats`` rounds, each round timing
 ``--calls`` ``command()`` calls of every tool in turn (ours eager, ours torch.compile'd — compile excluded —
 and pytorch_mppi), so load on the machine hits all tools alike; a tool's time is the median over rounds of
@@ -26,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from solvers.costs import CostSum, GoalDistance, MapCollision, bilinear_lookup  # noqa: E402
+from solvers.costs import LOOKUPS, CostSum, GoalDistance, MapCollision, bilinear_lookup  # noqa: E402
 from solvers.dynamics import Unicycle3D  # noqa: E402
 from solvers.mppi import MPPI  # noqa: E402
 
@@ -37,38 +38,43 @@ DYN = Unicycle3D(0.0, 1.0, 1.0, 0.0)
 
 
 def occupancy(name: str = "wall") -> np.ndarray:
-    """The ``(80, 80)`` occupancy of map ``name`` (``wall`` or ``scattered``), cells of 0.1 m, state order."""
+    """The ``(80, 80)`` occupancy of map ``name``, cells of 0.1 m, state order: ``wall``, ``scattered`` (14 boxes,
+    seed 3: the maps the planner was tuned on) or ``random:SEED`` (18 seeded pillars of 0.2–0.6 m, never tuned on)."""
     occ = np.zeros((80, 80), np.float32)
     occ[:, :2] = occ[:, -2:] = occ[:2, :] = occ[-2:, :] = 1.0       # walls
     if name == "wall":
         occ[35:40, 15:65] = 1.0                                      # the wall between start and goal
-    elif name == "scattered":
-        rng = np.random.default_rng(3)
-        placed = 0
-        while placed < 14:
-            (cx, cy), (w, h) = rng.uniform(1.0, 7.0, 2), rng.uniform(0.3, 0.8, 2)
-            if min(np.hypot(cx - START[0], cy - START[1]), np.hypot(cx - GOAL[0], cy - GOAL[1])) < 0.9:
-                continue                                             # keep start and goal free
-            i0, i1 = int((cx - w / 2) / RES), int(np.ceil((cx + w / 2) / RES))
-            j0, j1 = int((cy - h / 2) / RES), int(np.ceil((cy + h / 2) / RES))
-            occ[i0:i1, j0:j1] = 1.0
-            placed += 1
+        return occ
+    if name == "scattered":
+        rng, count, sizes = np.random.default_rng(3), 14, (0.3, 0.8)
+    elif name.startswith("random:") and name[7:].isdigit():
+        rng, count, sizes = np.random.default_rng(int(name[7:])), 18, (0.2, 0.6)
     else:
-        raise ValueError(f"unknown map {name!r}: wall or scattered")
+        raise ValueError(f"unknown map {name!r}: wall, scattered or random:SEED")
+    placed = 0
+    while placed < count:
+        (cx, cy), (w, h) = rng.uniform(1.0, 7.0, 2), rng.uniform(*sizes, 2)
+        if min(np.hypot(cx - START[0], cy - START[1]), np.hypot(cx - GOAL[0], cy - GOAL[1])) < 0.9:
+            continue                                                 # keep start and goal free
+        i0, i1 = int((cx - w / 2) / RES), int(np.ceil((cx + w / 2) / RES))
+        j0, j1 = int((cy - h / 2) / RES), int(np.ceil((cy + h / 2) / RES))
+        occ[i0:i1, j0:j1] = 1.0
+        placed += 1
     return occ
 
 
-MAPS = ("wall", "scattered")
+MAPS = ("wall", "scattered", "random:11", "random:12", "random:13")
 
 
 def ours(K: int, seed: int = 0, compile: bool = False, device: str | torch.device | None = None,
-         map_name: str = "wall") -> MPPI:
-    cost = CostSum([GoalDistance(GOAL), MapCollision(occupancy(map_name), ORIGIN, RES, weight=1e4)])
+         map_name: str = "wall", lookup: str = "bilinear") -> MPPI:
+    cost = CostSum([GoalDistance(GOAL), MapCollision(occupancy(map_name), ORIGIN, RES, weight=1e4, lookup=lookup)])
     return MPPI(DYN, cost, num_samples=K, horizon=T, dt=DT, noise_sigma=SIGMA, noise_mu=MU, temperature=1.0,
                 control_cost=1.0, seed=seed, compile=compile, device=device)          # γ = λ, as pytorch_mppi
 
 
-def reference(K: int, map_name: str = "wall"):
+def reference(K: int, map_name: str = "wall", lookup: str = "bilinear"):
+    """pytorch_mppi on the same problem, its running cost with the same map look-up as ours."""
     from pytorch_mppi import MPPI as ReferenceMPPI
 
     occ = torch.as_tensor(occupancy(map_name))
@@ -80,7 +86,7 @@ def reference(K: int, map_name: str = "wall"):
                             th + a[:, 1] * DT], 1)
 
     def running_cost(s, a):
-        return (s[:, :2] - goal).norm(dim=-1) + 1e4 * bilinear_lookup(occ, ORIGIN, RES, s[:, :2])
+        return (s[:, :2] - goal).norm(dim=-1) + 1e4 * LOOKUPS[lookup](occ, ORIGIN, RES, s[:, :2])
 
     torch.manual_seed(0)
     return ReferenceMPPI(dynamics, running_cost, 3, torch.diag(torch.tensor(SIGMA) ** 2), num_samples=K,
@@ -128,7 +134,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", type=Path)
     ap.add_argument("--samples", default="1024,4096,16384")
-    ap.add_argument("--maps", default=",".join(MAPS))
+    ap.add_argument("--maps", default=",".join(MAPS), help="wall, scattered, random:SEED (comma-separated)")
+    ap.add_argument("--lookups", default="bilinear,nearest", help="the map look-up in both tools' cost")
     ap.add_argument("--repeats", type=int, default=7, help="interleaved rounds (the issue asks for >= 5)")
     ap.add_argument("--calls", type=int, default=20, help="timed command() calls per tool and round")
     ap.add_argument("--rollout-steps", type=int, default=100)
@@ -144,18 +151,20 @@ def main(argv=None):
     state = torch.tensor(START)
     rows, quality = [], {}
     for map_name in args.maps.split(","):
-        for K in (int(k) for k in args.samples.split(",")):
-            planners = {"ours": ours(K, map_name=map_name), "ours_compiled": ours(K, compile=True, map_name=map_name)}
-            if have_ref:
-                planners["pytorch_mppi"] = reference(K, map_name)
-            rounds = interleaved(planners, state, args.repeats, args.calls)
-            row = {"map": map_name, "K": K, "rounds": rounds}
-            row.update({f"{name}_ms": 1e3 * statistics.median(r) for name, r in rounds.items()})
-            if have_ref:
-                for name, key in (("ours", "speedup"), ("ours_compiled", "speedup_compiled")):
-                    ratios = [ref / t for ref, t in zip(rounds["pytorch_mppi"], rounds[name])]
-                    row[key], row[key + "_min"] = statistics.median(ratios), min(ratios)
-            rows.append(row)
+        for lookup in args.lookups.split(","):
+            for K in (int(k) for k in args.samples.split(",")):
+                planners = {"ours": ours(K, map_name=map_name, lookup=lookup),
+                            "ours_compiled": ours(K, compile=True, map_name=map_name, lookup=lookup)}
+                if have_ref:
+                    planners["pytorch_mppi"] = reference(K, map_name, lookup)
+                rounds = interleaved(planners, state, args.repeats, args.calls)
+                row = {"map": map_name, "lookup": lookup, "K": K, "rounds": rounds}
+                row.update({f"{name}_ms": 1e3 * statistics.median(r) for name, r in rounds.items()})
+                if have_ref:
+                    for name, key in (("ours", "speedup"), ("ours_compiled", "speedup_compiled")):
+                        ratios = [ref / t for ref, t in zip(rounds["pytorch_mppi"], rounds[name])]
+                        row[key], row[key + "_min"] = statistics.median(ratios), min(ratios)
+                rows.append(row)
         quality[map_name] = {"ours": closed_loop(ours(1024, map_name=map_name), args.rollout_steps, map_name),
                              "ours (compiled)": closed_loop(ours(1024, compile=True, map_name=map_name),
                                                             args.rollout_steps, map_name)}
@@ -166,10 +175,10 @@ def main(argv=None):
              "ours_compiled_ms": 1e3 * time_commands(ours(1024, compile=True), states16, args.calls)}
     nan = float("nan")
     print(f"median of {args.repeats} interleaved rounds x {args.calls} calls; speed-up = median (min) of the rounds' ratios")
-    print("map | K | ours ms/command | ours compiled | pytorch_mppi | speed-up | speed-up compiled")
-    print("--- | --- | --- | --- | --- | --- | ---")
+    print("map | look-up | K | ours ms/command | ours compiled | pytorch_mppi | speed-up | speed-up compiled")
+    print("--- | --- | --- | --- | --- | --- | --- | ---")
     for r in rows:
-        print(f"{r['map']} | {r['K']} | {r['ours_ms']:.2f} | {r['ours_compiled_ms']:.2f} | "
+        print(f"{r['map']} | {r['lookup']} | {r['K']} | {r['ours_ms']:.2f} | {r['ours_compiled_ms']:.2f} | "
               f"{r.get('pytorch_mppi_ms', nan):.2f} | {r.get('speedup', nan):.1f} ({r.get('speedup_min', nan):.1f}) | "
               f"{r.get('speedup_compiled', nan):.1f} ({r.get('speedup_compiled_min', nan):.1f})")
     print(f"\nB=16 robots × K=1024 in one call (ours): {batch['ours_ms']:.2f} ms, compiled {batch['ours_compiled_ms']:.2f} ms")

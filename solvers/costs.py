@@ -192,6 +192,22 @@ def bilinear_lookup(grid: Tensor, origin: Sequence[float], resolution: float, xy
     return v.reshape(batch)
 
 
+def nearest_lookup(grid: Tensor, origin: Sequence[float], resolution: float, xy: Tensor,
+                   outside: float = 1.0) -> Tensor:
+    """The value of the cell containing each world position ``xy`` ``(..., 2)`` [m] (the look-up a grid user
+    writes first), ``outside`` beyond the map and for NaN positions. Conventions as :func:`bilinear_lookup`."""
+    W, H = grid.shape
+    i = torch.floor((xy[..., 0] - origin[0]) / resolution).nan_to_num_(nan=-1.0).clamp_(-1, W)
+    j = torch.floor((xy[..., 1] - origin[1]) / resolution).nan_to_num_(nan=-1.0).clamp_(-1, H)
+    inside = (i >= 0) & (i < W) & (j >= 0) & (j < H)
+    flat = (i.clamp(0, W - 1) * H + j.clamp(0, H - 1)).long()
+    values = grid.to(xy.dtype).reshape(-1)[flat]
+    return torch.where(inside, values, torch.full_like(values, outside))
+
+
+LOOKUPS = {"bilinear": bilinear_lookup, "nearest": nearest_lookup}
+
+
 def cost_map(occupancy) -> Tensor:
     """A ``(W, H)`` float32 cost map from an array or tensor (checked 2D)."""
     occ = torch.as_tensor(np.asarray(occupancy, dtype=np.float32))
@@ -207,13 +223,16 @@ class MapCollision:
     ``occupancy`` ``(W, H)`` in state order, cell-centred at ``origin`` (world position of cell (0, 0)'s
     corner) with ``resolution`` [m/cell]; ``discount`` γ weights step ``t`` by ``γ^(t-1)`` (``None``: 1).
     Off the map counts as occupied. A :class:`PlanContext` with an ``occupancy`` replaces the map for that call.
+    ``lookup``: ``'bilinear'`` (default, :func:`bilinear_lookup`) or ``'nearest'`` (the containing cell).
     """
 
     def __init__(self, occupancy=None, origin: Sequence[float] = (0.0, 0.0), resolution: float = 1.0,
-                 weight: float = 1e4, discount: float | None = None) -> None:
+                 weight: float = 1e4, discount: float | None = None, lookup: str = "bilinear") -> None:
+        if lookup not in LOOKUPS:
+            raise ValueError(f"lookup must be one of {', '.join(LOOKUPS)}, got {lookup!r}")
         self.occupancy = None if occupancy is None else cost_map(occupancy)
         self.origin, self.resolution = (float(origin[0]), float(origin[1])), float(resolution)
-        self.weight, self.discount = float(weight), discount
+        self.weight, self.discount, self.lookup = float(weight), discount, LOOKUPS[lookup]
 
     def __call__(self, states: Tensor, actions: Tensor, context: PlanContext | None = None) -> Tensor:
         p = states[..., 1:, :2]
@@ -223,7 +242,7 @@ class MapCollision:
             occ, origin, resolution = self.occupancy, self.origin, self.resolution
         else:
             raise ValueError("the collision term needs a map: give it one or plan with PlanContext(occupancy=...)")
-        hit = bilinear_lookup(occ.to(device=p.device, dtype=p.dtype), origin, resolution, p)
+        hit = self.lookup(occ.to(device=p.device, dtype=p.dtype), origin, resolution, p)
         if self.discount is not None:
             steps = torch.arange(hit.shape[-1], device=p.device, dtype=p.dtype)
             hit = hit * self.discount ** steps

@@ -1,5 +1,7 @@
 """MPPI: reaching goals, going around walls, bounds, batching and determinism."""
 
+import math
+
 import numpy as np
 import pytest
 import torch
@@ -271,3 +273,24 @@ def test_the_value_term_prices_rollouts_below_the_filter_level_and_steers_headin
             state = DYN.rollout(state, act[None], 0.1)[-1]
             headings.append(float(state[2]))
         assert (max(abs(h) for h in headings) < 0.3 + 0.05) == within
+
+
+def test_the_nearest_cell_lookup_is_the_containing_cell_and_fails_closed_off_the_map():
+    """The look-up a grid user writes first (benchmarks/mppi.py's second cost form): each position gets its
+    containing cell's value; beyond the map and at NaN, ``outside``; MapCollision(lookup=...) selects it."""
+    from solvers.costs import MapCollision, nearest_lookup
+
+    rng = np.random.default_rng(0)
+    grid = torch.as_tensor(rng.random((7, 5)), dtype=torch.float32)
+    xy = torch.as_tensor(rng.uniform(-0.2, 0.9, (500, 2)), dtype=torch.float32)
+    got = nearest_lookup(grid, (0.1, -0.1), 0.1, xy, outside=3.0)
+    for (x, y), v in zip(xy.tolist(), got.tolist()):
+        i, j = math.floor((x - 0.1) / 0.1), math.floor((y + 0.1) / 0.1)
+        want = float(grid[i, j]) if 0 <= i < 7 and 0 <= j < 5 else 3.0
+        assert v == pytest.approx(want, abs=1e-6)
+    assert float(nearest_lookup(grid, (0.0, 0.0), 0.1, torch.tensor([[float("nan"), 0.2]]))[0]) == 1.0
+    states = torch.tensor([[[0.0, 0.0, 0.0], [0.15, 0.25, 0.0]]])
+    cost = MapCollision(grid, (0.0, 0.0), 0.1, weight=1.0, lookup="nearest")(states, torch.zeros(1, 1, 2))
+    assert float(cost[0]) == pytest.approx(float(grid[1, 2]))
+    with pytest.raises(ValueError, match="lookup"):
+        MapCollision(grid, lookup="cubic")
