@@ -24,3 +24,28 @@ def test_the_compiled_step_integrates_like_the_eager_one():
     assert counters["stats"]["unique_graphs"] > 0
     assert compiled.iterations == eager.iterations and math.isclose(compiled.tau, eager.tau)
     torch.testing.assert_close(compiled.values, eager.values, atol=1e-5, rtol=0)
+
+
+def test_a_step_that_cannot_compile_falls_back_to_the_eager_one_with_one_warning(monkeypatch, caplog):
+    """A platform without a working inductor (no C++ compiler): the warm-up and the solve still run — the eager
+    step, the same values — and say so once."""
+    from solvers.hji import integrate
+
+    grid = Grid([-2.0, -2.0, -math.pi], [2.0, 2.0, math.pi], (21, 21, 8))
+    occ = torch.zeros(21, 21, dtype=torch.bool)
+    occ[8:12, 8:12] = True
+    g = signed_distance(occ.numpy(), grid)
+    dyn = Unicycle3D(0.1, 1.0, 1.0, 0.1)
+
+    def broken(fn, dynamic=False):
+        def fails(*args):
+            raise RuntimeError("no C++ compiler")
+        return fails
+
+    monkeypatch.setattr(integrate.torch, "compile", broken)
+    with caplog.at_level("WARNING"):
+        solver = HJISolver(dyn, grid, compile=True, local="auto")
+        solver.warm_up()
+        fallen = solver.solve(g, horizon=0.5)
+    assert sum("using the eager step" in r.message for r in caplog.records) == 1
+    torch.testing.assert_close(fallen.values, HJISolver(dyn, grid).solve(g, horizon=0.5).values, atol=0, rtol=0)
