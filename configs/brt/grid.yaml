@@ -15,9 +15,9 @@ settings:
   check_every: 0.5
   max_tau: 22.0            # the rug's tube still grows until tau ~ 20 s (a snapshot at 15 s is up to 0.12 m optimistic);
                            # after that the scheme limit-cycles by +-5 mm near the filter level instead of settling
-  envelope: 2.0            # so an unconverged solve publishes each node's lowest value of its last 2 s of tau: the
-                           # envelope over tau 20-22 s is within 4.5 mm of the one over 30-40 s (the last step at
-                           # 30 s, published before, was 1.2 cm above it)
+  envelope: 2.0            # so a solve stops once the lowest values of two successive 2 s spans of tau agree (the
+                           # cycle has settled) and publishes that envelope; one that gives up at max_tau publishes
+                           # its last 2 s' envelope: within 4.5 mm of the one over 30-40 s
   margin_cap: 0.5          # exact for every level below the cap; the filter acts near 0.1
   local: auto              # warm starts recompute a growing window around the change (eager step) or the whole
                            # grid (compiled step: one shape, compiled once)
