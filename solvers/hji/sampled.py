@@ -75,14 +75,15 @@ class ShiftedStencils:
         k, q = pattern.shape[:2]
         self.index, self.weight = index.reshape(k, q, -1), weight.reshape(k, q, -1)
         self.inside = inside.reshape(k, q)
-        self.pos = target.position(pattern)[..., :2]                              # (K, Q, 2) fractional cells
+        position = target.position(pattern)
+        self.pos = position[..., :2]                                              # (K, Q, 2) fractional cells
         n = torch.tensor(target.shape[:2], dtype=self.pos.dtype, device=self.pos.device)
         # the reference stencils are valid to shift only where they were not clamped at an edge
         self.usable = ((self.pos >= 0) & (self.pos < n - 1)).all(-1).all(-1)        # (K,)
         self.strides = (math.prod(target.shape[1:]), math.prod(target.shape[2:]))
         # per dimension of ``target``, how many nodes from its node a stencil node lies at most
         own = grid.states[self.ref].reshape(-1, 1, grid.ndim)[..., :target.ndim]          # (K, 1, d)
-        offset = (target.position(pattern) - target.position(own.expand_as(pattern))).abs()
+        offset = (position - target.position(own.expand_as(pattern))).abs()
         for d in target.periodic_dims:
             offset[..., d] = torch.minimum(offset[..., d], target.shape[d] - offset[..., d])
         self.reach = [int(x) + 1 for x in offset.flatten(0, 1).amax(0).floor().tolist()]

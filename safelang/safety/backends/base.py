@@ -86,6 +86,11 @@ class ValueBackend(Protocol):
     def diagnostics(self) -> dict[str, Any]: ...
 
 
+def plane_of(grid: Grid) -> Grid:
+    """The solver grid's ``(x, y)`` plane, where failure margins live."""
+    return Grid(grid.lo[:2], grid.hi[:2], grid.shape[:2], periodic_dims=(), dtype=grid.dtype, device=grid.device)
+
+
 class MarginQuery:
     """A failure margin ``g`` on the grid's ``(x, y)`` nodes, queried at states ``(..., n)`` → ``(...)`` [m]
     by bilinear interpolation; ``-inf`` off the grid and for NaN states (unsafe)."""
@@ -93,8 +98,7 @@ class MarginQuery:
     def __init__(self, grid: Grid, margin: Tensor) -> None:
         g = torch.as_tensor(margin, dtype=grid.dtype).to(grid.device)
         self.margin = g if g.ndim == 2 else g[..., 0]
-        self.plane = Grid(grid.lo[:2], grid.hi[:2], grid.shape[:2], periodic_dims=(), dtype=grid.dtype,
-                          device=grid.device)
+        self.plane = plane_of(grid)
 
     def __call__(self, s: Tensor) -> Tensor:
         return self.plane.interpolate(self.margin, torch.as_tensor(s)[..., :2], outside=float("-inf"))
@@ -249,12 +253,12 @@ class HoldGame:
         points = (succ[:, :, None, :] + hold.corners.to(succ)).flatten(1, 2)              # (K, A·C, n)
         self.successors = ShiftedStencils(grid, grid, points)
         arc = hold.arc(ref, a)                                                              # (K, A, J, n)
-        self.samples = ShiftedStencils(grid, MarginQuery(grid, torch.zeros(grid.shape[:2])).plane,
-                                       arc[..., :2].flatten(1, 2))
+        self.samples = ShiftedStencils(grid, plane_of(grid), arc[..., :2].flatten(1, 2))
         self.actions, self.arc_shape = len(actions), arc.shape[1:]
 
-    def game(self, margin: Tensor) -> HeldActionGame:
-        """The game for the failure ``margin`` in force (``(nx, ny)`` or grid-shaped, the capped margin)."""
+    def game(self, margin: Tensor, floor: float = float("-inf")) -> HeldActionGame:
+        """The game for the failure ``margin`` in force (``(nx, ny)`` or grid-shaped, the capped margin), its
+        contact bounds clamped at ``floor``."""
         g = torch.as_tensor(margin, dtype=self.grid.dtype).to(self.grid.device)
         flat = (g if g.ndim == 2 else g[..., 0]).reshape(-1)
         ninf = torch.tensor(float("-inf"), dtype=flat.dtype, device=flat.device)
@@ -262,7 +266,7 @@ class HoldGame:
         def contact(nodes: Tensor) -> Tensor:
             index, weight, inside = self.samples(nodes)
             samples = torch.where(inside, (flat[index] * weight).sum(-1), ninf)
-            return self.hold.contact_from(samples.reshape(len(nodes), *self.arc_shape[:-1]))
+            return self.hold.contact_from(samples.reshape(len(nodes), *self.arc_shape[:-1])).clamp(min=floor)
 
         return HeldActionGame(self.successors, self.actions, contact)
 
@@ -274,10 +278,8 @@ def correct_for_hold(values: Tensor, game: HoldGame, level: float, band: float, 
     the failure margin the values are for. Raises when the sweeps do not reach a fixed point (the update then
     fails closed: it is not published)."""
     floor = float(values.min())
-    played = game.game(margin)
-    clamped = HeldActionGame(played.successors, played.actions, lambda nodes: played.contact(nodes).clamp(min=floor))
-    result = sampled_data_value(values, game.grid, clamped, game.hold.threshold, level, band=(0.0, level + band),
-                                init=init)
+    result = sampled_data_value(values, game.grid, game.game(margin, floor), game.hold.threshold, level,
+                                band=(0.0, level + band), init=init)
     if not result.converged:        # not a fixed point: nothing certifies the filter on these values
         raise RuntimeError(f"the held-action verification did not reach a fixed point in {result.sweeps} sweeps; "
                            f"the value is not published")
