@@ -10,8 +10,8 @@ from safelang.config import ConfigError, compose, validate
 from safelang.record import main as record
 from safelang.run import run
 from safelang.sequence.bags import BagWriter, is_bag, sequence_from_bag
+from tests.episode_settings import FAST
 
-FAST = ["brt.theta_cells=24", "planner.num_samples=512", "output.tensorboard=false", "output.progress=false"]
 RECORD = ["config=sim_hallway", "method=plan_lang", "sim.max_time=4.0", "--period", "0.5", *FAST]
 
 

@@ -7,11 +7,7 @@ import torch
 
 from safelang.config import compose as compose_config
 from safelang.run import run
-
-# lighter settings, the (x, y, θ) planner off: it is test_the_planner_does_not_enter_a_passage_… 's subject (at
-# the config's own settings) and test_heading_geodesic.py's
-FAST = ["planner.heading_cells=0", "map.resolution=0.1", "brt.theta_cells=24", "planner.num_samples=512", "output.tensorboard=false",
-        "output.progress=false"]
+from tests.episode_settings import FAST
 
 
 def compose(*overrides):

@@ -7,9 +7,8 @@ import pytest
 
 from safelang import experiments as ex
 from safelang.config import CHOICES, ConfigError, compose, validate
+from tests.episode_settings import FAST
 
-FAST = ["map.resolution=0.1", "brt.theta_cells=24", "planner.num_samples=512", "output.tensorboard=false",
-        "output.progress=false"]
 
 
 def cli(*args, timeout=120, env=None):

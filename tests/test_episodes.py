@@ -7,10 +7,8 @@ import pytest
 from safelang.config import compose as compose_config
 from safelang.run import run
 from safelang.runtime.loop import Episode
+from tests.episode_settings import FAST
 
-# lighter settings; the (x, y, θ) planner is tests/test_closed_loop.py's and test_heading_geodesic.py's subject
-FAST = ["planner.heading_cells=0", "map.resolution=0.1", "brt.theta_cells=24", "planner.num_samples=512", "output.tensorboard=false",
-        "output.progress=false"]
 
 
 def compose(*overrides):

@@ -19,10 +19,8 @@ import pytest
 
 from safelang.config import ConfigError, compose
 from safelang.run import run
+from tests.episode_settings import FAST
 
-# lighter settings; the (x, y, θ) planner is tests/test_closed_loop.py's and test_heading_geodesic.py's subject
-FAST = ["planner.heading_cells=0", "map.resolution=0.1", "brt.theta_cells=24", "planner.num_samples=512", "output.tensorboard=false",
-        "output.progress=false"]
 
 
 def cli(*args, timeout=120, env=None):

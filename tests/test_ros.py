@@ -66,7 +66,7 @@ def test_bad_or_stale_data_stops_the_robot_until_it_is_fresh_again_and_a_dead_ma
                 {"at": 15.0, "fault": "pose_jump", "for": 1.0}]
     (tmp_path / "faults.yaml").write_text(yaml.safe_dump(schedule))
     log = world.robot("config=hardware", "--faults", str(tmp_path / "faults.yaml"))
-    node = world.node(tmp_path / "node", *NODE, "robot.v_max=0.3", "sim.max_time=120")      # perceives: images matter
+    node = world.node(tmp_path / "node", *NODE, "sim.max_time=120")      # perceives: images matter
     start = wait_moving(log, node)
     deadline = time.monotonic() + 60
     while "pose_jump" not in injected(log) or time.time() < injected(log)["pose_jump"][1] + 1.5:

@@ -15,9 +15,7 @@ from safelang.run import run
 from safelang.sequence import SequenceEnv
 from safelang.sequence.tum import (associate, matrix_from_pose, quaternion_from_matrix, read_floor_plan,
                                    write_floor_plan)
-
-# lighter settings; the (x, y, θ) planner is tests/test_closed_loop.py's and test_heading_geodesic.py's subject
-FAST = ["planner.heading_cells=0", "brt.theta_cells=24", "planner.num_samples=512", "output.tensorboard=false", "output.progress=false"]
+from tests.episode_settings import FAST
 
 
 def test_poses_round_trip_through_tum_quaternions():
@@ -47,10 +45,11 @@ def test_frames_associate_by_nearest_stamp_and_the_floor_plan_keeps_its_orientat
 
 @pytest.fixture(scope="module")
 def hallway_recording(tmp_path_factory):
-    """3 s of the hallway recorded at every control step."""
+    """3 s of the hallway recorded at every control step (driven by plan_lang: no value to solve)."""
     out = tmp_path_factory.mktemp("hallway_sequence")
     proc = subprocess.run([sys.executable, "-m", "safelang.record", "config=sim_hallway", "--out", str(out),
-                           "sim.max_time=3.0", *FAST], capture_output=True, text=True, timeout=300)
+                           "sim.max_time=3.0", "method=plan_lang", *FAST],     # the streams, not a value, matter
+                          capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     return out
 

@@ -7,9 +7,8 @@ import yaml
 
 from safelang import study
 from safelang.config import compose
+from tests.episode_settings import FAST
 
-# lighter settings; the (x, y, θ) planner is tests/test_closed_loop.py's and test_heading_geodesic.py's subject
-FAST = ["planner.heading_cells=0", "brt.theta_cells=24", "planner.num_samples=512", "output.tensorboard=false"]
 
 
 @pytest.mark.parametrize("launcher,target", [("joblib", "hydra_plugins.hydra_joblib_launcher"),
