@@ -86,6 +86,14 @@ def robot_radius(cfg) -> float:
     return ROBOT_RADIUS if r is None else float(r)
 
 
+def planner_radius(cfg) -> float:
+    """How far [m] the planner keeps the robot's centre from the obstacles of its map (``planner.obstacle_radius``;
+    ``null``: :func:`robot_radius`, the disc; ``planner=paper``: 0, the paper's penalty for the robot's position
+    entering the obstacle zone). The safety filter and the ground truth always use the robot's own disc."""
+    r = cfg["planner"].get("obstacle_radius")
+    return robot_radius(cfg) if r is None else float(r)
+
+
 def perceives(cfg) -> bool:
     """Whether the loop needs images: it detects language constraints or maps obstacles from depth."""
     return bool(cfg["method"]["language"]) or cfg["perception"]["mapping"] == "depth"

@@ -6,7 +6,7 @@ import pytest
 import yaml
 
 from safelang import study
-from safelang.config import compose
+from safelang.config import ConfigError, compose, validate
 from tests.episode_settings import FAST
 
 
@@ -109,3 +109,26 @@ def test_the_papers_planner_is_a_config_option_beside_ours():
     assert "cost_to_go" in ours["planner"]["cost"] and ours["planner"]["avoid_value_unsafe"]
     assert set(paper["planner"]["cost"]) == {"goal", "collision"} and not paper["planner"]["avoid_value_unsafe"]
     assert {ours["planner"]["name"], paper["planner"]["name"]} == {"mppi", "paper"}
+
+
+def test_the_papers_planner_keeps_the_robots_centre_out_of_the_obstacles_not_its_disc():
+    """planner=paper penalises the robot's position in the obstacle zone (obstacle_radius 0); ours keeps the
+    centre a robot radius away. The filter and the judge use the disc either way (ex.robot_radius)."""
+    import numpy as np
+
+    from safelang import experiments as ex
+    from safelang.maps import MapSpec
+
+    ours, paper = compose("planner=mppi"), compose("planner=paper")
+    assert ex.planner_radius(ours) == ex.robot_radius(ours) > 0.1 and ex.planner_radius(paper) == 0.0
+    assert ex.robot_radius(paper) == ex.robot_radius(ours)
+    spec = MapSpec.covering((0.0, 0.0), (2.0, 2.0), 0.1)
+    occupied = np.zeros(spec.shape, dtype=bool)
+    occupied[10, 10] = True
+    blocked = {name: ex.plan_context((0.5, 0.5), occupied, spec, ex.planner_radius(cfg)).occupancy.numpy() > 0
+               for name, cfg in (("ours", ours), ("paper", paper))}
+    assert np.array_equal(blocked["paper"], occupied)
+    cells = np.argwhere(blocked["ours"])
+    assert blocked["ours"].sum() > 9 and np.hypot(*(cells - 10).T).max() * 0.1 <= ex.robot_radius(ours) + 0.05
+    with pytest.raises(ConfigError, match="obstacle_radius"):
+        validate(compose("planner.obstacle_radius=-0.1"))

@@ -10,6 +10,7 @@ smoothing: null             # odd Savitzky-Golay window, e.g. 5
 heading_cells: 12           # headings of the cost-to-go over (x, y, θ) through the states the published value certifies
                             # (value-aware planners; solved with each value, off the loop's thread): a rollout
                             # that ends facing into a passage the robot cannot turn round in costs the way out. 0: 2D only
+obstacle_radius: null       # m the planner keeps the robot's centre from its map's obstacles; null: the robot's radius
 avoid_value_unsafe: true    # filtered methods whose planner knows the filter's failure set also plan around the cells
                             # the published value rules out in most headings (V <= filter.level), rebuilt with each
                             # value, and their `value` cost term reads it: no aiming for gaps the tube closes

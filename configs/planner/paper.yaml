@@ -11,6 +11,9 @@ control_cost: 0.015
 smoothing: null
 avoid_value_unsafe: false   # the paper's planner does not read the value function
 heading_cells: 0            # nor plan over headings
+obstacle_radius: 0.0        # m: the paper's collision term penalises the robot's position entering the obstacle zone
+                            # (its text: "a high penalty for entering the obstacle zone and zero otherwise"); ours
+                            # (null) keeps the robot's centre a radius from it. The filter and the judge use the disc
 cost:
   goal: {weight: 1.0}           # the paper's cost: Euclidean distance to the goal, summed over the rollout
-  collision: {weight: 1.0e4}    # high penalty inside mapped obstacles (inflated by the robot radius)
+  collision: {weight: 1.0e4}    # high penalty inside mapped obstacles (the robot's centre: obstacle_radius)

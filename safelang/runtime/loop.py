@@ -66,6 +66,7 @@ class Episode:
         self.spec = self.env.spec
         self.truth = self.env.ground_truth()
         self.radius = ex.robot_radius(cfg)
+        self.plan_radius = ex.planner_radius(cfg)   # the planner's obstacle inflation (planner=paper: 0)
         footprints = self.env.footprints()
         self.truth_check = None if footprints is None else GroundTruthCheck(*footprints, self.radius)
         self.failure = self.predictor.failure.copy()                       # the latest *completed* F̂
@@ -132,21 +133,22 @@ class Episode:
         occupied = self.failure if self.method.planner_map == "inferred" else physical
         shares = self._safe_headings
         closed = None if shares is None else shares == 0
-        self.reach_context = ex.plan_context(self.env.goal, occupied, self.spec, self.radius, blocked=closed)
+        self.reach_context = ex.plan_context(self.env.goal, occupied, self.spec, self.plan_radius, blocked=closed)
         context = self.reach_context
         pose = self.env.measured_pose
         if shares is not None and (shares < ex.BLOCKED_BELOW).any():
-            strict = ex.plan_context(self.env.goal, occupied, self.spec, self.radius, blocked=shares < ex.BLOCKED_BELOW)
-            detour = ex.path_length(strict, pose, self.radius) - ex.path_length(self.reach_context, pose, self.radius)
+            r = self.plan_radius
+            strict = ex.plan_context(self.env.goal, occupied, self.spec, r, blocked=shares < ex.BLOCKED_BELOW)
+            detour = ex.path_length(strict, pose, r) - ex.path_length(self.reach_context, pose, r)
             context = strict if detour <= ex.MAX_DETOUR else self.reach_context
         self.waiting_at = None
         heading = self._heading if self._heading is not None and self._heading.goal == self._goal else None
-        if not ex.goal_reachable(self.reach_context, pose, self.radius):
+        if not ex.goal_reachable(self.reach_context, pose, self.plan_radius):
             # no safe path to the goal: wait at the reachable place nearest to it (never wander back)
-            self.waiting_at = ex.nearest_reachable(self.reach_context, occupied, self.spec, self.radius, pose, closed)
+            self.waiting_at = ex.nearest_reachable(self.reach_context, occupied, self.spec, self.plan_radius, pose, closed)
             heading = None                  # solved for the goal, not the waiting place
             if self.waiting_at is not None:
-                context = ex.plan_context(self.waiting_at, occupied, self.spec, self.radius, blocked=closed)
+                context = ex.plan_context(self.waiting_at, occupied, self.spec, self.plan_radius, blocked=closed)
         if self._value_aware:               # the planner's ``value`` term reads the value in force
             context = dataclasses.replace(context, value=self.backend.value, value_level=self.filter.level,
                                           heading_cost=heading)
@@ -186,7 +188,7 @@ class Episode:
 
     def _check_reachable(self, t: float) -> None:
         """Log (and keep for results.json) when the planner's map stops or starts to hold a path to the goal."""
-        now = ex.goal_reachable(self.reach_context, self.env.measured_pose, self.radius)
+        now = ex.goal_reachable(self.reach_context, self.env.measured_pose, self.plan_radius)
         if now != self.goal_reachable:
             wait = None if now or self.waiting_at is None else [round(v, 2) for v in self.waiting_at]
             self.reachability.append({"t": t, "goal_reachable": now, "waiting_at": wait})
