@@ -116,7 +116,7 @@ def test_failed_or_nan_value_updates_keep_the_last_valid_one(tmp_path, monkeypat
         return result
 
     monkeypatch.setattr(GridBackend, "compute", flaky)
-    results = run(compose("config=sim_hallway", "method=safe_lang"), tmp_path)
+    results = run(compose("config=sim_hallway", "method=safe_lang", "sim.max_time=6.0"), tmp_path)
     assert calls["n"] >= 3
     assert any("solver crashed" in e for e in results["errors"])
     assert any("NaN" in e for e in results["errors"])
