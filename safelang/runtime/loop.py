@@ -131,24 +131,24 @@ class Episode:
         unless that leaves it no path from the robot's position, where it falls back to the reach context."""
         self._physical, self._goal = physical, tuple(self.env.goal)
         occupied = self.failure if self.method.planner_map == "inferred" else physical
+        r = self.plan_radius
         shares = self._safe_headings
         closed = None if shares is None else shares == 0
-        self.reach_context = ex.plan_context(self.env.goal, occupied, self.spec, self.plan_radius, blocked=closed)
+        self.reach_context = ex.plan_context(self.env.goal, occupied, self.spec, r, blocked=closed)
         context = self.reach_context
         pose = self.env.measured_pose
         if shares is not None and (shares < ex.BLOCKED_BELOW).any():
-            r = self.plan_radius
             strict = ex.plan_context(self.env.goal, occupied, self.spec, r, blocked=shares < ex.BLOCKED_BELOW)
             detour = ex.path_length(strict, pose, r) - ex.path_length(self.reach_context, pose, r)
             context = strict if detour <= ex.MAX_DETOUR else self.reach_context
         self.waiting_at = None
         heading = self._heading if self._heading is not None and self._heading.goal == self._goal else None
-        if not ex.goal_reachable(self.reach_context, pose, self.plan_radius):
+        if not ex.goal_reachable(self.reach_context, pose, r):
             # no safe path to the goal: wait at the reachable place nearest to it (never wander back)
-            self.waiting_at = ex.nearest_reachable(self.reach_context, occupied, self.spec, self.plan_radius, pose, closed)
+            self.waiting_at = ex.nearest_reachable(self.reach_context, occupied, self.spec, r, pose, closed)
             heading = None                  # solved for the goal, not the waiting place
             if self.waiting_at is not None:
-                context = ex.plan_context(self.waiting_at, occupied, self.spec, self.plan_radius, blocked=closed)
+                context = ex.plan_context(self.waiting_at, occupied, self.spec, r, blocked=closed)
         if self._value_aware:               # the planner's ``value`` term reads the value in force
             context = dataclasses.replace(context, value=self.backend.value, value_level=self.filter.level,
                                           heading_cost=heading)
