@@ -219,7 +219,7 @@ def figures(study: str, rows: list[dict], out: Path) -> list[Path]:
         plt.close(fig)
         return paths
     panels = _groups(rows, "command_t") if study == "timing" else _groups(rows, "scene")
-    fig, axes = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 4.2), squeeze=False)
+    fig, axes = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 4.6), squeeze=False)
     colours = {"plan_slam": "tab:blue", "safe_slam": "tab:cyan", "plan_lang": "tab:red", "safe_lang": "tab:green"}
     for ax, (key, rs) in zip(axes[0], sorted(panels.items(), key=lambda kv: (str(type(kv[0][0])), kv[0][0]))):
         _draw_scene(ax, Path(rs[0]["run"]))
@@ -233,14 +233,14 @@ def figures(study: str, rows: list[dict], out: Path) -> list[Path]:
                     ls="--" if planner == "paper" else "-",
                     label=f"{r['method']}, planner={planner} ({'abides' if r['abides'] else 'violates'})")
         ax.set_title(f"command at t = {key[0]:g} s" if study == "timing" else str(key[0]), fontsize=10)
-        ax.legend(fontsize=7, loc="lower right")
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2)   # below: hides no path
     fig.suptitle({"table1": "Closed-loop trajectories (seed %d, mask regions)",
                   "table2": "Hardware set-up, closed loop (seed %d)",
                   "timing": "Language timing: 'Avoid the floor mat and weights' (seed %d)"}[study]
                  % min(r["seed"] for r in rows))
     fig.tight_layout()
     paths.append(out / f"{study}.png")
-    fig.savefig(paths[-1], dpi=110)
+    fig.savefig(paths[-1], dpi=110, bbox_inches="tight")       # the legends below the panels included
     plt.close(fig)
     return paths
 
