@@ -10,7 +10,6 @@ from safelang.config import CHOICES, ConfigError, compose, validate
 from tests.episode_settings import FAST
 
 
-
 def cli(*args, timeout=120, env=None):
     return subprocess.run([sys.executable, "-m", "safelang.run", *args], capture_output=True, text=True,
                           timeout=timeout, env=env)

@@ -10,7 +10,6 @@ from safelang.runtime.loop import Episode
 from tests.episode_settings import FAST
 
 
-
 def compose(*overrides):
     return compose_config(*FAST, *overrides)
 

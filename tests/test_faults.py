@@ -22,7 +22,6 @@ from safelang.run import run
 from tests.episode_settings import FAST
 
 
-
 def cli(*args, timeout=120, env=None):
     return subprocess.run([sys.executable, "-m", "safelang.run", *args], capture_output=True, text=True,
                           timeout=timeout, env=env)

@@ -10,7 +10,6 @@ from safelang.config import ConfigError, compose, validate
 from tests.episode_settings import FAST
 
 
-
 @pytest.mark.parametrize("launcher,target", [("joblib", "hydra_plugins.hydra_joblib_launcher"),
                                              ("submitit_slurm", "hydra_plugins.hydra_submitit_launcher"),
                                              ("submitit_local", "hydra_plugins.hydra_submitit_launcher")])

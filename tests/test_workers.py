@@ -6,7 +6,6 @@ from safelang.run import run
 from tests.episode_settings import FAST
 
 
-
 def compose(*overrides):
     return compose_config(*FAST, *overrides)
 
