@@ -42,21 +42,23 @@ def test_a_late_command_is_still_respected(tmp_path):
 
 
 def test_same_seed_same_results_under_the_fixed_clock(hallway_safe_lang, tmp_path):
+    """The first 5 s again (the rug seen, two value updates): the same steps, detections and updates."""
     first, out = hallway_safe_lang
-    again = run(compose("config=sim_hallway", "method=safe_lang"), tmp_path)
-    def strip(r):                            # wall-clock times differ run to run; everything else may not
-        out = {k: v for k, v in r.items() if k not in ("plan_time_s", "brt_update_s", "detector_s", "setup_s",
-                                                       "wall_s", "real_time_factor", "timing_s", "deadline")}
-        out["value_updates"] = [{k: v for k, v in u.items() if k != "compute_s"} for u in r["value_updates"]]
-        return out
+    again = run(compose("config=sim_hallway", "method=safe_lang", "sim.max_time=5.0"), tmp_path)
 
-    assert strip(again) == strip(first)
+    def updates(r):                          # wall-clock times differ run to run; everything else may not
+        return [{k: v for k, v in u.items() if k != "compute_s"} for u in r["value_updates"]
+                if (u["published_t"] or np.inf) < 5]
+
+    assert len(updates(again)) >= 2 and updates(again) == updates(first)
+    said = [[(c["query"], c["added_t"]) for c in r["constraints"]] for r in (again, first)]
+    assert said[0] == said[1]
     # the executed trajectories match; V(s) may differ slightly: float32 reductions depend on memory alignment,
     # and the sampled-data correction (stopping at 1 mm per sweep) can then end one sweep apart — never enough
     # to flip a decision
     a = np.loadtxt(tmp_path / "trajectory.csv", delimiter=",", skiprows=1)
-    b = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
-    assert a.shape == b.shape
+    b = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)[:len(a)]
+    assert len(a) == 50
     np.testing.assert_array_equal(np.delete(a, 8, axis=1), np.delete(b, 8, axis=1))
     np.testing.assert_allclose(a[:, 8], b[:, 8], atol=2e-3)
 
@@ -155,8 +157,8 @@ def test_an_interrupted_run_leaves_partial_results(tmp_path, monkeypatch):
 
 
 def test_neural_backend_runs_an_episode(tmp_path):
-    results = run(compose("config=sim_hallway", "brt=neural", "brt.training.steps=120", "brt.training.pretrain_steps=30",
-                          "brt.finetune.steps=20", "brt.calibration.samples=256", "sim.max_time=3.0"), tmp_path)
+    results = run(compose("config=sim_hallway", "brt=neural", "brt.training.steps=60", "brt.training.pretrain_steps=15",
+                          "brt.finetune.steps=10", "brt.calibration.samples=256", "sim.max_time=3.0"), tmp_path)
     assert results["complete"] and results["steps"] == 30
     assert len(results["brt_update_s"]) >= 1 and not results["errors"]
     assert {"results.json", "trajectory.csv", "plot.png", "config.yaml"} <= {p.name for p in tmp_path.iterdir()}

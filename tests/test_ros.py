@@ -10,6 +10,7 @@ import json
 import os
 import signal
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,6 +18,7 @@ import yaml
 
 from safelang.ros import ros_available
 from safelang.ros.launch import injected, received, wait_moving
+from tests.episode_settings import FAST
 
 REQUIRED = os.environ.get("SAFELANG_REQUIRE_ROS") == "1"
 if REQUIRED and not ros_available():
@@ -24,7 +26,10 @@ if REQUIRED and not ros_available():
 pytestmark = pytest.mark.skipif(not ros_available(), reason="ROS 1 not installed (apt-get install python3-rospy ...)")
 
 COMMAND = "Avoid the area surrounded by caution tape"
-NODE = ["config=hardware", "env=ros_sim", "commands=[]", "output.progress=false", "output.tensorboard=false"]
+# the hardware config (the Kobuki base, the D435) at the suite's lighter settings; the end-to-end and Ctrl-C runs
+# in a small copy of the lab (a 5 x 4 m room, the tape 1.2 m square): the same path through ROS, a shorter drive
+SMALL_LAB = f"scene={Path(__file__).parent / 'data' / 'lab_small.yaml'}"
+NODE = ["config=hardware", "env=ros_sim", "commands=[]", *FAST]
 
 
 @pytest.fixture
@@ -39,8 +44,8 @@ def test_the_node_drives_the_robot_behind_ros_to_the_goal_around_a_spoken_constr
     from safelang.config import compose
     from safelang.run import run
 
-    log = world.robot("config=hardware")
-    node = world.node(tmp_path / "node", *NODE)
+    log = world.robot("config=hardware", SMALL_LAB)
+    node = world.node(tmp_path / "node", *NODE, SMALL_LAB)
     wait_moving(log, node)
     world.say(COMMAND)                           # after start-up, on the language topic
     assert node.wait(150) == 0, (tmp_path / "node.log").read_text()[-3000:]
@@ -51,7 +56,7 @@ def test_the_node_drives_the_robot_behind_ros_to_the_goal_around_a_spoken_constr
     assert r["constraints"] and r["value_updates"] and r["iou"] > 0.3
     for name in ("trajectory.csv", "plot.png", "failure_set.npy"):
         assert (tmp_path / "node" / name).is_file()
-    sim = run(compose("config=hardware", "sim.max_time=0.5", "output.tensorboard=false"), tmp_path / "sim")
+    sim = run(compose("config=hardware", SMALL_LAB, *FAST, "sim.max_time=0.5"), tmp_path / "sim")
     assert set(r) == set(sim), set(r) ^ set(sim)
     c = received(log)
     assert c[-1, 1] == 0 and c[-1, 2] == 0                # the robot was left standing
@@ -95,8 +100,8 @@ def test_bad_or_stale_data_stops_the_robot_until_it_is_fresh_again_and_a_dead_ma
 
 
 def test_ctrl_c_leaves_a_stop_and_the_results(world, tmp_path):
-    log = world.robot("config=hardware")
-    node = world.node(tmp_path / "node", *NODE, "method=safe_slam")
+    log = world.robot("config=hardware", SMALL_LAB)
+    node = world.node(tmp_path / "node", *NODE, SMALL_LAB, "method=safe_slam")
     wait_moving(log, node)
     time.sleep(1.0)
     node.send_signal(signal.SIGINT)
