@@ -14,10 +14,15 @@ def compose(*overrides):
     return compose_config(*FAST, *overrides)
 
 
+# the hallway episode several tests read: the rug said 1 s into the run (a late command), TensorBoard on
+HALLWAY = ["config=sim_hallway", "method=safe_lang", "commands=[{t: 1.0, text: 'Avoid the rug'}]",
+           "output.tensorboard=true"]
+
+
 @pytest.fixture(scope="module")
 def hallway_safe_lang(tmp_path_factory):
     out = tmp_path_factory.mktemp("hallway_safe_lang")
-    return run(compose("config=sim_hallway", "method=safe_lang"), out), out
+    return run(compose(*HALLWAY), out), out
 
 
 @pytest.mark.parametrize("scene", ["sim_hallway", "sim_home_gym"])
@@ -27,6 +32,9 @@ def test_safe_lang_reaches_the_goal_and_abides(scene, hallway_safe_lang, tmp_pat
     assert results["abides"] and not results["collided"]
     assert results["filter_active_frac"] < 1        # least restrictive (a planner that knows the tube may not need it)
     assert results["iou"] > 0.3 and len(results["brt_update_s"]) >= 2
+    if scene == "sim_hallway":                      # said late: respected from when it was said
+        assert results["commands"] == [{"t": 1.0, "text": "Avoid the rug"}]
+        assert abs(results["constraints"][0]["added_t"] - 1.0) < 1e-6
 
 
 def test_plan_slam_drives_over_the_semantic_constraint(tmp_path):
@@ -35,16 +43,10 @@ def test_plan_slam_drives_over_the_semantic_constraint(tmp_path):
     assert results["filter_active_frac"] is None and results["iou"] is None
 
 
-def test_a_late_command_is_still_respected(tmp_path):
-    results = run(compose("config=sim_hallway", "commands=[{t: 1.0, text: 'Avoid the rug'}]"), tmp_path)
-    assert results["reached_goal"] and results["abides"]
-    assert results["commands"] == [{"t": 1.0, "text": "Avoid the rug"}]
-
-
 def test_same_seed_same_results_under_the_fixed_clock(hallway_safe_lang, tmp_path):
     """The first 5 s again (the rug seen, two value updates): the same steps, detections and updates."""
     first, out = hallway_safe_lang
-    again = run(compose("config=sim_hallway", "method=safe_lang", "sim.max_time=5.0"), tmp_path)
+    again = run(compose(*HALLWAY, "sim.max_time=5.0"), tmp_path)
 
     def updates(r):                          # wall-clock times differ run to run; everything else may not
         return [{k: v for k, v in u.items() if k != "compute_s"} for u in r["value_updates"]
@@ -82,20 +84,20 @@ def test_run_folder_holds_every_output(hallway_safe_lang):
     assert all(split[k] > 0 for k in ("render", "perception", "value_updates", "planner", "filter", "physics"))
 
 
-def test_tensorboard_events_are_real(tmp_path):
+def test_tensorboard_events_are_real(hallway_safe_lang, tmp_path):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-    run(compose("config=sim_hallway", "method=safe_lang", "output.tensorboard=true", "sim.max_time=3.0"), tmp_path)
-    acc = EventAccumulator(str(tmp_path))
+    results, out = hallway_safe_lang
+    acc = EventAccumulator(str(out))
     acc.Reload()
     scalars, images = set(acc.Tags()["scalars"]), set(acc.Tags()["images"])
     assert {"step/plan_time_s", "step/V", "step/filter_active", "step/value_staleness_s"} <= scalars
     assert {"update/detector_s", "update/changed_cells", "update/brt_s", "update/brt_iterations"} <= scalars
     assert {"camera/detections", "map/failure_set", "map/brt_slice"} <= images
-    assert len(acc.Scalars("step/plan_time_s")) == 30 and acc.Scalars("update/brt_s")[0].value > 0
-    results = json.loads((tmp_path / "results.json").read_text())
+    steps = results["steps"]
+    assert len(acc.Scalars("step/plan_time_s")) == steps and acc.Scalars("update/brt_s")[0].value > 0
     missed = acc.Scalars("step/deadline_missed")                        # 1 where the step overran its period
-    assert len(missed) == 30 and sum(e.value for e in missed) == results["deadline"]["missed"]
+    assert len(missed) == steps and sum(e.value for e in missed) == results["deadline"]["missed"]
     profiled = tmp_path / "profiled"
     run(compose("config=sim_hallway", "method=plan_slam", "output.profile=true", "sim.max_time=0.5"), profiled)
     assert list(profiled.rglob("*.pt.trace.json*")), "output.profile writes a torch.profiler trace"
