@@ -66,9 +66,9 @@ def test_the_node_drives_the_robot_behind_ros_to_the_goal_around_a_spoken_constr
 
 
 def test_bad_or_stale_data_stops_the_robot_until_it_is_fresh_again_and_a_dead_master_ends_the_run(world, tmp_path):
-    schedule = [{"at": 1.0, "fault": "pose_silence", "for": 1.5}, {"at": 4.5, "fault": "pose_nan", "for": 1.0},
-                {"at": 7.5, "fault": "image_silence", "for": 2.5}, {"at": 12.0, "fault": "bad_depth", "for": 1.0},
-                {"at": 15.0, "fault": "pose_jump", "for": 1.0}]
+    schedule = [{"at": 1.0, "fault": "pose_silence", "for": 1.5}, {"at": 4.0, "fault": "pose_nan", "for": 1.0},
+                {"at": 6.5, "fault": "image_silence", "for": 2.5}, {"at": 10.5, "fault": "bad_depth", "for": 1.0},
+                {"at": 13.0, "fault": "pose_jump", "for": 1.0}]
     (tmp_path / "faults.yaml").write_text(yaml.safe_dump(schedule))
     log = world.robot("config=hardware", "--faults", str(tmp_path / "faults.yaml"))
     node = world.node(tmp_path / "node", *NODE, "sim.max_time=120")      # perceives: images matter
