@@ -132,7 +132,7 @@ WALLS = [Box("w", (1.5, 0.05), (3.0, 0.1), 1.0), Box("e", (1.5, 1.95), (3.0, 0.1
 
 def _setup(tmp_path, *overrides):
     cfg = compose("config=sim_hallway", "brt.theta_cells=12", f"brt.cache={tmp_path}", *overrides)
-    spec = MapSpec.covering((0.0, 0.0), (3.0, 2.0), 0.1)
+    spec = MapSpec.covering((0.0, 0.0), (3.0, 2.0), 0.2)      # what a key holds, not the value, matters
     backend = ex.make_backend(cfg, spec)
     return cfg, spec, backend, signed_distance(rasterize(WALLS, spec), backend.grid, robot_radius=0.18)
 
