@@ -56,7 +56,7 @@ def test_the_node_drives_the_robot_behind_ros_to_the_goal_around_a_spoken_constr
     assert r["constraints"] and r["value_updates"] and r["iou"] > 0.3
     for name in ("trajectory.csv", "plot.png", "failure_set.npy"):
         assert (tmp_path / "node" / name).is_file()
-    sim = run(compose("config=hardware", SMALL_LAB, *FAST, "sim.max_time=0.5"), tmp_path / "sim")
+    sim = run(compose("config=hardware", SMALL_LAB, *FAST, "method=plan_slam", "sim.max_time=0.5"), tmp_path / "sim")
     assert set(r) == set(sim), set(r) ^ set(sim)
     c = received(log)
     assert c[-1, 1] == 0 and c[-1, 2] == 0                # the robot was left standing
