@@ -119,19 +119,18 @@ def test_configs_below_the_sound_level_are_rejected():
 
 
 def test_every_registered_choice_is_accepted_and_anything_else_named_in_the_error():
+    import copy
+
     base = compose("config=sim_hallway")
     for key, allowed in CHOICES.items():
+        section, name = key.split(".")
         for value in allowed:
-            cfg = compose("config=sim_hallway")
-            section, name = key.split(".")
-            cfg[section][name] = value
             if key == "env.name" and value in ("sequence", "ros"):
                 continue                 # needs a recording (tests/test_sequence.py), a ROS master (tests/test_ros.py)
-            if key == "sim.disturbance" and value == "adversarial":
-                pass
+            cfg = copy.deepcopy(base)
+            cfg[section][name] = value
             validate(cfg)
-        bad = compose("config=sim_hallway")
-        section, name = key.split(".")
+        bad = copy.deepcopy(base)
         bad[section][name] = "no-such-value"
         with pytest.raises(ConfigError, match=rf"{key}='no-such-value': choose from {', '.join(allowed)}"):
             validate(bad)
