@@ -27,7 +27,7 @@ pytestmark = pytest.mark.skipif(not ros_available(), reason="ROS 1 not installed
 
 COMMAND = "Avoid the area surrounded by caution tape"
 # the hardware config (the Kobuki base, the D435) at the suite's lighter settings; the end-to-end and Ctrl-C runs
-# in a small copy of the lab (a 5 x 4 m room, the tape 1.2 m square): the same path through ROS, a shorter drive
+# in a small copy of the lab (a 5 x 4 m room, the tape a 1.0 m square): the same path through ROS, a shorter drive
 SMALL_LAB = f"scene={Path(__file__).parent / 'data' / 'lab_small.yaml'}"
 NODE = ["config=hardware", "env=ros_sim", "commands=[]", *FAST]
 
