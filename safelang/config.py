@@ -146,6 +146,7 @@ SCHEMA: dict[str, Rule] = {
     "planner.noise_mu": Rule("pair", optional=True), "planner.smoothing": Rule("numbers", optional=True),
     "planner.cost": Rule("costs"), "planner.avoid_value_unsafe": FLAG,
     "planner.heading_cells": integer(0, required=False),
+    "planner.stall_s": positive(optional=True, required=False),
     "planner.obstacle_radius": number(0, optional=True, required=False),
     "brt.backend": choice(ex.BACKENDS), "brt.theta_cells": integer(4),      # fewer heading cells is no unicycle
     "brt.checkpoint": Rule("text", optional=True, required=False),

@@ -305,6 +305,34 @@ def nearest_reachable(context: PlanContext, occupied: np.ndarray, spec: MapSpec,
     return float(centres[i, j, 0]), float(centres[i, j, 1])
 
 
+def hold_action(cfg) -> tuple[float, float]:
+    """``(v, ω)`` that holds the robot where it is [m/s, rad/s]: a stop where it can stop (``v_min ≤ 0``), else the
+    tightest circle (``v_min``, ``w_max``: radius ``v_min / w_max``). A sampling planner does not hover a
+    unicycle that must keep moving: its samples turn either way, their average drives straight off, and its
+    white noise over a 3 s horizon seldom turns it round towards a place behind it."""
+    r = cfg["robot"]
+    return (0.0, 0.0) if r["v_min"] <= 0 else (float(r["v_min"]), float(r["w_max"]))
+
+
+LOITER_ROOM_M = 0.5
+"""[m] Where the robot waits after a stall, the value certifies every heading this far around (:func:`loiter_place`)."""
+
+
+def loiter_place(context: PlanContext, shares: np.ndarray) -> tuple[float, float] | None:
+    """Where to wait after a stall: the centre of the cell with the shortest path to the goal (``context``'s
+    cost-to-go) among those with every heading certified within :data:`LOITER_ROOM_M` around (``shares``,
+    :func:`safe_headings`) — room to hold (:func:`hold_action`) without the filter stepping in and its planner's
+    samples reaching the tube; ``None`` where no such cell has a path."""
+    k = int(np.ceil(LOITER_ROOM_M / context.resolution))
+    disk = (np.hypot(*np.mgrid[-k:k + 1, -k:k + 1]) <= k).astype(np.uint8)
+    room = cv2.erode((shares >= 1.0).astype(np.uint8), disk, borderValue=0).astype(bool)
+    cost = np.where(room, context.cost_to_go.numpy(), np.inf)
+    if not np.isfinite(cost).any():
+        return None
+    i, j = np.unravel_index(int(np.argmin(cost)), cost.shape)
+    return context.origin[0] + (i + 0.5) * context.resolution, context.origin[1] + (j + 0.5) * context.resolution
+
+
 def goal_reachable(context: PlanContext, pose, radius: float) -> bool:
     """Whether a safe path to the goal exists from ``pose`` in the context's map: a cell with a finite
     cost-to-go within ``radius`` [m] (the robot's own cell may lie on an inflated rim)."""

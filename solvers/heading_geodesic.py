@@ -156,3 +156,14 @@ class HeadingCostMap:
         lies on nodes that do)."""
         r = self.grid.interpolate(self.reachable.to(states.device, states.dtype), states[..., :3], outside=0.0)
         return torch.nan_to_num(r, nan=0.0) >= REAL_WEIGHT
+
+    def _near(self, xy, radius: float) -> Tensor:
+        """``(W, H)`` bool: the nodes within ``radius`` [m] (at least half a cell diagonal) of position ``xy``."""
+        x, y = (self.grid.coordinates(d).double() for d in (0, 1))
+        reach = max(float(radius), 0.75 * float(self.grid.spacing[0]))
+        return torch.hypot(x[:, None] - float(xy[0]), y[None, :] - float(xy[1])) <= reach
+
+    def leaves(self, xy, radius: float) -> bool:
+        """Whether a certified path to the goal leaves from near position ``xy`` (a node within ``radius`` [m],
+        in some heading): the (x, y, θ) answer to "is the goal reachable from here?"."""
+        return bool((self.reachable.bool().any(-1) & self._near(xy, radius)).any())

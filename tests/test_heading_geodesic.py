@@ -92,3 +92,26 @@ def test_following_the_cost_down_reaches_the_goal_through_certified_states():
         state[2] = state[2] % (2 * math.pi)
     else:
         raise AssertionError("the descent did not reach the goal")
+
+
+def test_a_certified_path_leaves_only_from_where_the_one_way_corridor_is_entered_aligned():
+    """``leaves`` (the loop's stall check): a corridor that certifies west-facing states only, to a goal beyond
+    its east end — no certified path to the goal leaves from the west square or the corridor; one does from the
+    east square, and with the corridor east-facing from both."""
+    W, Hh = 50, 21
+    theta = torch.arange(N) * SPACING[2]
+    grid = Grid((0.0, 0.0, 0.0), ((W - 1) * H, (Hh - 1) * H, 2 * math.pi), (W, Hh, N))
+
+    def route(facing):
+        cert = torch.zeros(W, Hh, N, dtype=torch.bool)
+        cert[:12] = True                                      # the west square: every heading
+        cert[12:45, 9:12] = facing                            # the corridor
+        cert[45:] = True                                      # the east square, with the goal
+        return HeadingCostMap(heading_cost_to_go(cert, _goal((W, Hh), 48, 10), SPACING, 0.0, 0.0, 0.5, 1.0),
+                              grid, (4.8, 1.0))
+
+    west_only, east_only = route(torch.cos(theta) < -0.8), route(torch.cos(theta) > 0.8)
+    for xy in ((0.6, 1.0), (3.0, 1.0)):
+        assert not west_only.leaves(xy, 0.0) and east_only.leaves(xy, 0.0)
+    assert west_only.leaves((4.7, 1.0), 0.0) and west_only.leaves((4.7, 1.8), 0.0)
+    assert not west_only.leaves((3.0, 1.6), 0.0) and west_only.leaves((4.3, 1.0), 0.25)  # the radius reaches it

@@ -24,6 +24,12 @@ from safelang.telemetry import RunWriter, detections_image, map_image, plot_run
 
 log = logging.getLogger(__name__)
 
+PROGRESS_M = 0.1
+"""[m] The path length to the goal must shrink by this much to count as progress (:meth:`Episode._watch_progress`)."""
+
+HOLD_LEAVE_M = 1.0
+"""[m] A robot holding where it waits goes back to planning beyond this distance from the spot."""
+
 TIMED = ("render", "perception", "value_updates", "planner", "filter", "physics")
 """The phases of the loop's wall time in results.json ``timing_s`` (``other``: the rest: logging, metrics)."""
 
@@ -81,9 +87,15 @@ class Episode:
         self._heading = None                                # the planner's (x, y, θ) cost-to-go of that value
         self._physical = self.predictor.physical_source.occupied
         self._goal = tuple(self.env.goal)
+        self._stall: dict | None = None         # the stall in force (:meth:`_watch_progress`)
+        self._shrunk = 0                        # how often F̂ lost cells (a lifted or narrowed constraint)
+        self.waiting_at: tuple[float, float] | None = None     # where the planner waits while no path reaches the goal
         self.plan_context = self._plan_context(self._physical)
         self.goal_reachable, self.reachability = True, []     # the latest verdict and its changes
-        self.waiting_at: tuple[float, float] | None = None     # where the planner waits while no path reaches the goal
+        self.stall_s = cfg["planner"].get("stall_s")           # [s] no progress before a stall (None: never)
+        self._progress: dict | None = None                     # the best path length to the goal so far, when, where
+        self._hold = torch.tensor(ex.hold_action(cfg), dtype=torch.float32)    # the nominal action while waiting
+        self._holding: tuple[float, float] | None = None       # the waiting place the robot holds at
         if self.filter is not None:
             log.info("filter: %s mode, level %.3f m (sound minimum %.3f m at dt=%g s; contact threshold %.3f m)",
                      self.filter.mode, self.filter.level, self.filter.minimum_level, cfg["sim"]["dt"],
@@ -142,10 +154,12 @@ class Episode:
             detour = ex.path_length(strict, pose, r) - ex.path_length(self.reach_context, pose, r)
             context = strict if detour <= ex.MAX_DETOUR else self.reach_context
         self.waiting_at = None
-        heading = self._heading if self._heading is not None and self._heading.goal == self._goal else None
-        if not ex.goal_reachable(self.reach_context, pose, r):
-            # no safe path to the goal: wait at the reachable place nearest to it (never wander back)
-            self.waiting_at = ex.nearest_reachable(self.reach_context, occupied, self.spec, r, pose, closed)
+        heading = self._certified_route()
+        if not self._reaches_goal(pose):
+            # no safe path to the goal: wait at the reachable place nearest to it (never wander back) — after a
+            # stall, the place nearest the goal the robot reached
+            self.waiting_at = self._stall["at"] if self._stalled() else \
+                ex.nearest_reachable(self.reach_context, occupied, self.spec, r, pose, closed)
             heading = None                  # solved for the goal, not the waiting place
             if self.waiting_at is not None:
                 context = ex.plan_context(self.waiting_at, occupied, self.spec, r, blocked=closed)
@@ -153,6 +167,67 @@ class Episode:
             context = dataclasses.replace(context, value=self.backend.value, value_level=self.filter.level,
                                           heading_cost=heading)
         return context
+
+    def _certified_route(self):
+        """The (x, y, θ) cost-to-go of the value in force when it was solved for the current goal, else ``None``."""
+        h = self._heading
+        return h if h is not None and h.goal == self._goal else None
+
+    def _route_key(self) -> tuple:
+        """What a stall is judged against: the goal and how often F̂ has shrunk (only a smaller F̂ can open a
+        way a stall found closed; one that grows keeps it closed)."""
+        return self._shrunk, self._goal
+
+    def _stalled(self) -> bool:
+        return self._stall is not None and self._stall["key"] == self._route_key()
+
+    def _reaches_goal(self, pose) -> bool:
+        """Whether a safe path to the goal leaves from ``pose`` in the planner's maps (:func:`ex.goal_reachable`)
+        and the robot has not stalled on the way to it in the same failure set (:meth:`_watch_progress`)."""
+        return ex.goal_reachable(self.reach_context, pose, self.plan_radius) and not self._stalled()
+
+    def _watch_progress(self, t: float) -> None:
+        """The stall check, once a perception period: where the maps hold a path to the goal but the robot has
+        come no closer along it (a new best path length by :data:`PROGRESS_M`) for ``planner.stall_s`` [s] in
+        one failure set, and no certified (x, y, θ) path to the goal leaves from where it is, the tube
+        closes the last stretch for every heading it can turn into: the goal is unreachable, and the robot
+        waits until F̂ shrinks or the goal moves — at the place with room to hold nearest the goal along the
+        path (:func:`ex.loiter_place`; where it is when there is none), never driving back. Either sign alone is no verdict — the (x, y, θ)
+        lattice is conservative at its heading resolution (it closes passages the filter lets the robot
+        through) and a robot that aligns before a gap makes no progress for a while."""
+        route = self._certified_route()
+        if self.stall_s is None or route is None or self.waiting_at is not None:
+            return
+        pose, version = self.env.measured_pose, (len(self._failure_times), self._goal)
+        length = ex.path_length(self.reach_context, pose, self.plan_radius)
+        best = self._progress                   # path lengths compare within one F̂ (a grown one lengthens them)
+        if best is None or best["version"] != version or length < best["length"] - PROGRESS_M:
+            self._progress = {"version": version, "length": length, "t": t, "at": (float(pose[0]), float(pose[1]))}
+            return
+        if t - best["t"] < self.stall_s or route.leaves(pose[:2], self.plan_radius):
+            return
+        shares = self._safe_headings
+        place = None if shares is None else ex.loiter_place(self.reach_context, shares)
+        self._stall = {"key": self._route_key(), "at": (float(pose[0]), float(pose[1])) if place is None else place,
+                       "t": t}
+        log.warning("t=%.1f s: no progress to the goal for %.1f s and no certified path to it from here: the tube "
+                    "closes the last stretch", t, t - best["t"])
+        self.plan_context = self._plan_context(self._physical)
+        self._check_reachable(t, "stalled")
+
+    def _holds(self, tolerance: float) -> bool:
+        """Whether the robot holds (:func:`ex.hold_action`) instead of planning: from its arrival within
+        ``tolerance`` [m] of where it waits while it stays within :data:`HOLD_LEAVE_M` of it (a held circle or a
+        disturbance moves it off the spot; the planner brings it back from further)."""
+        if self.waiting_at is None:
+            self._holding = None
+            return False
+        gap = float(np.hypot(*(self.env.measured_pose[:2] - np.asarray(self.waiting_at))))
+        if self._holding != self.waiting_at:
+            self._holding = self.waiting_at if gap <= tolerance else None
+        elif gap > HOLD_LEAVE_M:
+            self._holding = None
+        return self._holding is not None
 
     def _value_published(self, heading_cost=None) -> None:
         """Re-plan with the share of headings the new value certifies per cell (``V > filter.level``) and the
@@ -186,12 +261,13 @@ class Episode:
         finally:
             self.timing[phase] += time.perf_counter() - start
 
-    def _check_reachable(self, t: float) -> None:
-        """Log (and keep for results.json) when the planner's map stops or starts to hold a path to the goal."""
-        now = ex.goal_reachable(self.reach_context, self.env.measured_pose, self.plan_radius)
+    def _check_reachable(self, t: float, reason: str = "map") -> None:
+        """Log (and keep for results.json) when the planner's map stops or starts to hold a path to the goal
+        (``reason``: ``map``, the maps' verdict; ``stalled``, :meth:`_watch_progress`'s)."""
+        now = self._reaches_goal(self.env.measured_pose)
         if now != self.goal_reachable:
             wait = None if now or self.waiting_at is None else [round(v, 2) for v in self.waiting_at]
-            self.reachability.append({"t": t, "goal_reachable": now, "waiting_at": wait})
+            self.reachability.append({"t": t, "goal_reachable": now, "waiting_at": wait, "reason": reason})
             (log.info if now else log.warning)("t=%.1f s: %s", t, "a path to the goal exists again" if now else
                                                "no safe path to the goal in the current failure set; waiting at "
                                                f"{wait} (the reachable place nearest the goal)")
@@ -348,12 +424,16 @@ class Episode:
                     while pending and pending[0][0] <= t + 1e-9:
                         self.predictor.command(pending.popleft()[1], t)
                     self._poll_workers(t, step, writer)
-                    if self.perceives and step % perceive_every == 0:
-                        self._perceive(t)
+                    if step % perceive_every == 0:
+                        if self.perceives:
+                            self._perceive(t)
+                        self._watch_progress(t)
                     state = torch.tensor(env.measured_pose, dtype=torch.float32)   # what the robot knows
                     start = time.perf_counter()
                     with self._timed("planner"):
                         a_nom = self.planner.command(state, self.plan_context).cpu()
+                    if self._holds(sim["goal_tolerance"]):
+                        a_nom = self._hold      # arrived where it waits: hold there (MPPI's average drifts off)
                     filter_start = time.perf_counter()
                     if self.filter is not None:
                         with self._timed("filter"):
