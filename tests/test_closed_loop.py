@@ -196,16 +196,28 @@ def test_a_lifted_rug_is_crossed_and_the_goal_reached_sooner(hallway_safe_lang, 
     assert on_rug and min(float(r["t"]) for r in on_rug) > 1.0        # across the rug, once it was lifted
 
 
-def test_a_distance_constraint_keeps_its_clearance(tmp_path):
-    """The robot's disc stays 1 m from the weights all episode. (It cannot also reach the home gym's goal:
-    the goal lies 1.01 m from the weights' footprint, so every point within the 0.3 m goal tolerance that
-    keeps 1 m is closer to the boundary than the filter's level plus the raster's conservative cell.)"""
-    cfg = compose("config=sim_home_gym", "method=safe_lang", "sim.max_time=20")
-    cfg["commands"] = [{"t": 0.0, "text": "Stay at least 1 m away from the weights"}]
+def test_a_distance_constraint_keeps_its_clearance_and_a_closed_last_stretch_is_waited_beside(tmp_path):
+    """The robot's disc stays 0.5 m from the weights all episode. The weights grown by 0.5 m leave the goal in a
+    pocket the 2D maps hold open but the value certifies only facing north or south, through a channel no
+    certified (x, y, θ) path turns into: the robot comes no closer for ``planner.stall_s``, the goal is called
+    unreachable ("stalled") and it holds at the place with room nearest the goal — it never drives back west
+    (before the stall check it looped by the pocket and then drove back towards the start)."""
+    cfg = compose("config=sim_home_gym", "method=safe_lang", "sim.max_time=18", "planner.heading_cells=12",
+                  "planner.stall_s=4")
+    cfg["commands"] = [{"t": 0.0, "text": "Keep at least half a metre from the weights"}]
     results = run(cfg, tmp_path)
     [weights] = results["constraints"]
-    assert weights["query"] == "weights" and weights["distance_m"] == 1.0
-    assert 1.0 <= weights["min_clearance_m"] < 2.0 and not results["collided"]
+    assert weights["query"] == "weights" and weights["distance_m"] == 0.5
+    assert 0.5 <= weights["min_clearance_m"] < 1.5 and results["abides"] and not results["collided"]
+    change, *later = results["goal_reachability_changes"]
+    assert change["reason"] == "stalled" and not results["goal_reachable"] and not results["reached_goal"]
+    assert all(c["reason"] == "stalled" and not c["goal_reachable"] for c in later)    # or waits elsewhere
+    wait, goal = np.array(results["waiting_at"]), np.array([6.3, 3.0])
+    rows = np.loadtxt(tmp_path / "trajectory.csv", delimiter=",", skiprows=1)
+    after = rows[rows[:, 0] >= change["t"], 1:3]
+    assert np.linalg.norm(wait - goal) < 2.5                          # beside the pocket
+    assert np.linalg.norm(after - goal, axis=1).max() < np.linalg.norm(wait - goal) + 0.5   # never back west
+    assert np.linalg.norm(after[-10:] - wait, axis=1).max() < 0.6          # holding: circles within tolerance
 
 
 def test_the_planner_does_not_enter_a_passage_it_cannot_turn_round_in(tmp_path):

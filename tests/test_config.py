@@ -71,10 +71,11 @@ def test_a_missing_required_key_is_named():
         validate(cfg)
 
 
-@pytest.mark.parametrize("override,message", [("seed=1.5", "error: seed=1.5: must be an integer >= 0"),
-                                              ("brt=neural brt.checkpoint=/nonexistent.pt", "error: brt.checkpoint=")])
-def test_the_cli_turns_bad_values_into_exit_code_2(override, message):
-    proc = cli(*override.split())
+def test_the_cli_turns_bad_values_into_exit_code_2():
+    """One process (its start-up is the cost): every bad value raises the same ConfigError, which the tests
+    above check one by one in-process."""
+    proc = cli("seed=1.5")
+    message = "error: seed=1.5: must be an integer >= 0"
     assert proc.returncode == 2 and message in proc.stderr and "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
 

@@ -101,7 +101,7 @@ def test_bad_or_stale_data_stops_the_robot_until_it_is_fresh_again_and_a_dead_ma
 
 def test_ctrl_c_leaves_a_stop_and_the_results(world, tmp_path):
     log = world.robot("config=hardware", SMALL_LAB)
-    node = world.node(tmp_path / "node", *NODE, SMALL_LAB, "method=safe_slam")
+    node = world.node(tmp_path / "node", *NODE, SMALL_LAB, "method=plan_slam")     # no value to wait for
     wait_moving(log, node)
     time.sleep(1.0)
     node.send_signal(signal.SIGINT)

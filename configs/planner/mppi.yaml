@@ -10,8 +10,9 @@ smoothing: null             # odd Savitzky-Golay window, e.g. 5
 heading_cells: 12           # headings of the cost-to-go over (x, y, θ) through the states the published value certifies
                             # (value-aware planners; solved with each value, off the loop's thread): a rollout
                             # that ends facing into a passage the robot cannot turn round in costs the way out. 0: 2D only
-stall_s: 10.0               # s without progress to the goal (and no certified (x, y, θ) path to it from where the robot
-                            # is) before the goal counts as unreachable and the robot waits where it came nearest; null: never
+stall_s: 6.0                # s without progress to where the robot is heading (for the goal: and no certified (x, y, θ)
+                            # path to it from where the robot is) before it waits at the nearest place with room to
+                            # hold, the goal counted unreachable until F̂ shrinks; null: never
 obstacle_radius: null       # m the planner keeps the robot's centre from its map's obstacles; null: the robot's radius
 avoid_value_unsafe: true    # filtered methods whose planner knows the filter's failure set also plan around the cells
                             # the published value rules out in most headings (V <= filter.level), rebuilt with each

@@ -93,7 +93,7 @@ class Episode:
         self.plan_context = self._plan_context(self._physical)
         self.goal_reachable, self.reachability = True, []     # the latest verdict and its changes
         self.stall_s = cfg["planner"].get("stall_s")           # [s] no progress before a stall (None: never)
-        self._progress: dict | None = None                     # the best path length to the goal so far, when, where
+        self._progress: dict | None = None                     # the best path length to the target so far, when, where
         self._hold = torch.tensor(ex.hold_action(cfg), dtype=torch.float32)    # the nominal action while waiting
         self._holding: tuple[float, float] | None = None       # the waiting place the robot holds at
         if self.filter is not None:
@@ -157,7 +157,7 @@ class Episode:
         heading = self._certified_route()
         if not self._reaches_goal(pose):
             # no safe path to the goal: wait at the reachable place nearest to it (never wander back) — after a
-            # stall, the place nearest the goal the robot reached
+            # stall, at the stall's place (_watch_progress)
             self.waiting_at = self._stall["at"] if self._stalled() else \
                 ex.nearest_reachable(self.reach_context, occupied, self.spec, r, pose, closed)
             heading = None                  # solved for the goal, not the waiting place
@@ -187,33 +187,42 @@ class Episode:
         return ex.goal_reachable(self.reach_context, pose, self.plan_radius) and not self._stalled()
 
     def _watch_progress(self, t: float) -> None:
-        """The stall check, once a perception period: where the maps hold a path to the goal but the robot has
-        come no closer along it (a new best path length by :data:`PROGRESS_M`) for ``planner.stall_s`` [s] in
-        one failure set, and no certified (x, y, θ) path to the goal leaves from where it is, the tube
-        closes the last stretch for every heading it can turn into: the goal is unreachable, and the robot
-        waits until F̂ shrinks or the goal moves — at the place with room to hold nearest the goal along the
-        path (:func:`ex.loiter_place`; where it is when there is none), never driving back. Either sign alone is no verdict — the (x, y, θ)
-        lattice is conservative at its heading resolution (it closes passages the filter lets the robot
-        through) and a robot that aligns before a gap makes no progress for a while."""
-        route = self._certified_route()
-        if self.stall_s is None or route is None or self.waiting_at is not None:
+        """The stall check, once a perception period. The robot has stalled when its path length to where it
+        is heading (the planner's context: the goal, or where it waits) has not shrunk by :data:`PROGRESS_M`
+        for ``planner.stall_s`` [s] (the best so far re-measured in each new F̂) and — heading for the goal —
+        no certified (x, y, θ) path to the goal leaves from where it is: the tube closes the last stretch for
+        every heading it can turn into. Then the goal is unreachable until F̂ shrinks or the goal moves, and the
+        robot waits at the place with room to hold nearest its target along the path (:func:`ex.loiter_place`;
+        where it is when there is none), never driving back. For the goal, neither sign alone is a verdict:
+        the lattice is conservative at its heading resolution (it closes passages the filter lets the robot
+        through), and a robot that aligns before a gap makes no progress for a while. Heading for a waiting
+        place, no progress is the verdict (the goal is out of reach already)."""
+        if self.stall_s is None or self._holding is not None:
             return
-        pose, version = self.env.measured_pose, (len(self._failure_times), self._goal)
-        length = ex.path_length(self.reach_context, pose, self.plan_radius)
-        best = self._progress                   # path lengths compare within one F̂ (a grown one lengthens them)
-        if best is None or best["version"] != version or length < best["length"] - PROGRESS_M:
-            self._progress = {"version": version, "length": length, "t": t, "at": (float(pose[0]), float(pose[1]))}
+        pose, context = self.env.measured_pose, self.plan_context
+        if not np.isfinite(pose).all():         # no pose (a robot's fault): nothing to judge progress by
             return
-        if t - best["t"] < self.stall_s or route.leaves(pose[:2], self.plan_radius):
+        r, best, here = self.plan_radius, self._progress, tuple(map(float, pose[:2]))
+        if best is None or best["target"] != context.goal or \
+                ex.path_length(context, pose, r) < ex.path_length(context, best["at"], r) - PROGRESS_M:
+            self._progress = {"target": context.goal, "t": t, "at": here}     # the best, in today's F̂
             return
+        if t - best["t"] < self.stall_s:
+            return
+        if self.waiting_at is None:
+            route = self._certified_route()
+            if route is None or route.leaves(pose[:2], r):
+                return
         shares = self._safe_headings
-        place = None if shares is None else ex.loiter_place(self.reach_context, shares)
-        self._stall = {"key": self._route_key(), "at": (float(pose[0]), float(pose[1])) if place is None else place,
-                       "t": t}
-        log.warning("t=%.1f s: no progress to the goal for %.1f s and no certified path to it from here: the tube "
-                    "closes the last stretch", t, t - best["t"])
+        place = None if shares is None else ex.loiter_place(context, shares)
+        if place is None or place == self.waiting_at:         # none, or it stalled on the way there: hold here
+            place = here
+        self._stall = {"key": self._route_key(), "at": place, "t": t}
+        self._progress = None
+        log.warning("t=%.1f s: no progress to %s for %.1f s", t, "the goal" if self.waiting_at is None else
+                    "where it waits", t - best["t"])
         self.plan_context = self._plan_context(self._physical)
-        self._check_reachable(t, "stalled")
+        self._check_reachable(t, "stalled", force=True)
 
     def _holds(self, tolerance: float) -> bool:
         """Whether the robot holds (:func:`ex.hold_action`) instead of planning: from its arrival within
@@ -261,16 +270,19 @@ class Episode:
         finally:
             self.timing[phase] += time.perf_counter() - start
 
-    def _check_reachable(self, t: float, reason: str = "map") -> None:
+    def _check_reachable(self, t: float, reason: str = "map", force: bool = False) -> None:
         """Log (and keep for results.json) when the planner's map stops or starts to hold a path to the goal
-        (``reason``: ``map``, the maps' verdict; ``stalled``, :meth:`_watch_progress`'s)."""
+        (``reason``: ``map``, the maps' verdict; ``stalled``, :meth:`_watch_progress`'s, logged even when the
+        verdict stays — the robot then waits somewhere else)."""
         now = self._reaches_goal(self.env.measured_pose)
-        if now != self.goal_reachable:
+        if now != self.goal_reachable or force:
             wait = None if now or self.waiting_at is None else [round(v, 2) for v in self.waiting_at]
             self.reachability.append({"t": t, "goal_reachable": now, "waiting_at": wait, "reason": reason})
+            why = "the robot stalled; waiting at {} (room to hold, nearest its target)" if reason == "stalled" \
+                else "no safe path to the goal in the current failure set; waiting at {} (the reachable place " \
+                "nearest the goal)"
             (log.info if now else log.warning)("t=%.1f s: %s", t, "a path to the goal exists again" if now else
-                                               "no safe path to the goal in the current failure set; waiting at "
-                                               f"{wait} (the reachable place nearest the goal)")
+                                               why.format(wait))
         self.goal_reachable = now
 
     # --- the slow parts --------------------------------------------------------------------------------
