@@ -305,6 +305,14 @@ def nearest_reachable(context: PlanContext, occupied: np.ndarray, spec: MapSpec,
     return float(centres[i, j, 0]), float(centres[i, j, 1])
 
 
+def free_at(context: PlanContext, xy) -> bool:
+    """Whether position ``xy`` [m] lies in a free cell of the context's map (inside it, occupancy 0: not in the
+    inflated F̂ or a value-blocked cell)."""
+    ij = np.floor((np.asarray(xy[:2], dtype=float) - np.asarray(context.origin)) / context.resolution).astype(int)
+    W, H = context.occupancy.shape
+    return bool(0 <= ij[0] < W and 0 <= ij[1] < H and float(context.occupancy[ij[0], ij[1]]) == 0.0)
+
+
 def hold_action(cfg) -> tuple[float, float]:
     """``(v, ω)`` that holds the robot where it is [m/s, rad/s]: a stop where it can stop (``v_min ≤ 0``), else the
     tightest circle (``v_min``, ``w_max``: radius ``v_min / w_max``). A sampling planner does not hover a

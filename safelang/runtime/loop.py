@@ -207,7 +207,7 @@ class Episode:
                 ex.path_length(context, pose, r) < ex.path_length(context, best["at"], r) - PROGRESS_M:
             self._progress = {"target": context.goal, "t": t, "at": here}     # the best, in today's F̂
             return
-        if t - best["t"] < self.stall_s:
+        if t - best["t"] < self.stall_s or not ex.free_at(context, here):   # never hold inside F̂: plan out of it
             return
         if self.waiting_at is None:
             route = self._certified_route()
@@ -227,12 +227,17 @@ class Episode:
     def _holds(self, tolerance: float) -> bool:
         """Whether the robot holds (:func:`ex.hold_action`) instead of planning: from its arrival within
         ``tolerance`` [m] of where it waits while it stays within :data:`HOLD_LEAVE_M` of it (a held circle or a
-        disturbance moves it off the spot; the planner brings it back from further)."""
+        disturbance moves it off the spot; the planner brings it back from further) and in a free cell of the
+        planner's map (never inside F̂: a constraint said late finds the robot there, and the planner's
+        collision cost is what takes an unfiltered one out)."""
         if self.waiting_at is None:
             self._holding = None
             return False
-        gap = float(np.hypot(*(self.env.measured_pose[:2] - np.asarray(self.waiting_at))))
-        if self._holding != self.waiting_at:
+        pose = self.env.measured_pose
+        gap = float(np.hypot(*(pose[:2] - np.asarray(self.waiting_at))))
+        if not np.isfinite(gap) or not ex.free_at(self.plan_context, pose):    # inside F̂ (a late constraint):
+            self._holding = None                                                # the planner takes it out
+        elif self._holding != self.waiting_at:
             self._holding = self.waiting_at if gap <= tolerance else None
         elif gap > HOLD_LEAVE_M:
             self._holding = None
