@@ -327,7 +327,7 @@ LOITER_ROOM_M = 0.5
 
 
 def loiter_place(context: PlanContext, shares: np.ndarray) -> tuple[float, float] | None:
-    """Where to wait after a stall: the centre of the cell with the shortest path to the goal (``context``'s
+    """Where to wait after a stall: the centre of the cell with the shortest path to the context's goal (its
     cost-to-go) among those with every heading certified within :data:`LOITER_ROOM_M` around (``shares``,
     :func:`safe_headings`) — room to hold (:func:`hold_action`) without the filter stepping in and its planner's
     samples reaching the tube; ``None`` where no such cell has a path."""
@@ -338,7 +338,8 @@ def loiter_place(context: PlanContext, shares: np.ndarray) -> tuple[float, float
     if not np.isfinite(cost).any():
         return None
     i, j = np.unravel_index(int(np.argmin(cost)), cost.shape)
-    return context.origin[0] + (i + 0.5) * context.resolution, context.origin[1] + (j + 0.5) * context.resolution
+    return (float(context.origin[0] + (i + 0.5) * context.resolution),
+            float(context.origin[1] + (j + 0.5) * context.resolution))
 
 
 def goal_reachable(context: PlanContext, pose, radius: float) -> bool:

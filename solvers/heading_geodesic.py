@@ -134,8 +134,9 @@ class HeadingCostMap:
     cost at the best heading in the same place (trilinear), capped at the map's diagonal for headings no
     certified path leaves from, 0 where no heading has one (nothing to say: the planner's position-only
     cost-to-go decides). Added to that cost-to-go it keeps the planner's newest obstacles and prices facing
-    the wrong way. :meth:`finite` says whether a state reaches the goal through certified states. ``goal`` is
-    what it was solved for."""
+    the wrong way. :meth:`finite` says whether a state reaches the goal through certified states,
+    :meth:`leaves` whether one leaves from near a position in some heading (the loop's stall check). ``goal``
+    is what it was solved for."""
 
     def __init__(self, cost: Tensor, grid, goal: tuple[float, float]) -> None:
         reachable = cost < BIG
@@ -158,7 +159,7 @@ class HeadingCostMap:
         return torch.nan_to_num(r, nan=0.0) >= REAL_WEIGHT
 
     def _near(self, xy, radius: float) -> Tensor:
-        """``(W, H)`` bool: the nodes within ``radius`` [m] (at least half a cell diagonal) of position ``xy``."""
+        """``(W, H)`` bool: the nodes within ``radius`` [m] (at least 0.75 cell: the nearest node always) of ``xy``."""
         x, y = (self.grid.coordinates(d).double() for d in (0, 1))
         reach = max(float(radius), 0.75 * float(self.grid.spacing[0]))
         return torch.hypot(x[:, None] - float(xy[0]), y[None, :] - float(xy[1])) <= reach

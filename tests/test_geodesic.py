@@ -132,3 +132,31 @@ def test_path_length_and_the_reachable_place_nearest_an_unreachable_goal():
     assert 1.4 < path_length(there, start, 0.1) < 1.9             # a path there, about 1.6 m long
     occ[:, :] = True                                             # boxed in: wait where it is
     assert nearest_reachable(context, occ, spec, 0.1, start) == pytest.approx((1.05, 2.05))
+
+
+def test_where_a_stalled_robot_waits_and_how_it_holds_there():
+    """After a stall (the loop's stall check) the robot waits at the cell nearest its target along the path with
+    every heading certified 0.5 m around — not in the partly certified strip beside the goal — holds there with
+    a stop or the tightest circle, and never holds inside the planner's obstacles."""
+    from safelang.experiments import free_at, hold_action, loiter_place, plan_context
+    from safelang.maps import MapSpec
+
+    occ = np.zeros((60, 40), bool)
+    occ[:, :1] = occ[:, -1:] = occ[:1] = occ[-1:] = True
+    spec = MapSpec(origin=(0.0, 0.0), resolution=RES, shape=occ.shape)
+    context = plan_context((5.5, 2.0), occ, spec, 0.1)
+    shares = np.ones(occ.shape)
+    shares[40:] = 0.25                                       # the last 2 m: certified in a quarter of the headings
+    place = loiter_place(context, shares)
+    assert place is not None and 3.4 < place[0] < 3.55 and abs(place[1] - 2.0) < 0.3   # 0.5 m short of the strip
+    assert loiter_place(context, np.full(occ.shape, 0.9)) is None                     # nowhere with room
+    assert free_at(context, place) and not free_at(context, (0.05, 2.0)) and not free_at(context, (7.0, 2.0))
+    cfg = {"robot": {"v_min": 0.1, "v_max": 1.0, "w_max": 1.0}}
+    v, w = hold_action(cfg)
+    s = np.array([*place, 0.0])
+    path = []
+    for _ in range(100):                                     # 10 s of the held action
+        s = s + 0.1 * np.array([v * math.cos(s[2]), v * math.sin(s[2]), w])
+        path.append(s[:2].copy())
+    assert v == 0.1 and np.linalg.norm(np.array(path) - place, axis=1).max() < 2 * 0.1 / 1.0 + 0.02
+    assert hold_action({"robot": {"v_min": 0.0, "v_max": 0.5, "w_max": 1.0}}) == (0.0, 0.0)
