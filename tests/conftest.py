@@ -15,7 +15,10 @@ if str(ROOT) not in sys.path:
 from benchmarks.rooms import grid_bounds, room  # noqa: E402
 from solvers.grid import Grid, signed_distance  # noqa: E402
 
-torch.set_num_threads(max(1, min(2, torch.get_num_threads())))
+# at most two intra-op threads a process; under pytest-xdist (setup.cfg runs one worker per core, up to 4)
+# the workers share the cores between them
+WORKERS = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+torch.set_num_threads(max(1, min(2, (os.cpu_count() or 1) // WORKERS)))
 
 
 # the suite's episodes run the eager HJI step: compiling each scene's grid would cost ~10 s a shape;
@@ -66,3 +69,13 @@ def walled_room():
 
 def pytest_report_header(config):
     return f"torch {torch.__version__}, {torch.get_num_threads()} threads, cuda={torch.cuda.is_available()}"
+
+
+# the longest files (each a minute or more of episodes, ROS processes or study workers), collected first so that
+# pytest-xdist's file-by-file scheduling starts them first instead of leaving one running alone at the end
+LONGEST_FIRST = ("test_closed_loop.py", "test_ros.py", "test_study.py", "test_faults.py", "test_update_speed.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))        # stable: file order kept otherwise
