@@ -14,6 +14,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from solvers.compiled import compile_releasing_gil
 from solvers.dynamics import ControlAffineDynamics
 
 Cost = Callable[[Tensor, Tensor], Tensor]
@@ -94,7 +95,7 @@ class MPPI:
         self.device, self.dtype = kw["device"], dtype
         # rollout + cost fused by torch.compile (static shapes; the noise is drawn outside it)
         if compile:
-            self._score = torch.compile(self._score, dynamic=False)
+            self._score = compile_releasing_gil(self._score, dynamic=False)
         self.U: Tensor | None = None                  # nominal sequence (B, T, m)
         self.last_costs: Tensor | None = None         # sample costs (B, K) of the last command
         self._generators: list[torch.Generator] = []

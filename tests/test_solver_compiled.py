@@ -49,3 +49,43 @@ def test_a_step_that_cannot_compile_falls_back_to_the_eager_one_with_one_warning
         fallen = solver.solve(g, horizon=0.5)
     assert sum("using the eager step" in r.message for r in caplog.records) == 1
     torch.testing.assert_close(fallen.values, HJISolver(dyn, grid).solve(g, horizon=0.5).values, atol=0, rtol=0)
+
+
+def test_a_compiled_kernel_lets_another_thread_run_while_it_computes():
+    """The value update's compiled step runs beside the control loop's thread: while one long compiled kernel
+    computes, a Python thread keeps running. Inductor's own binding holds the GIL for the whole kernel: the
+    thread would stand still from the call to its return."""
+    import threading
+    import time
+
+    import numpy as np
+
+    from solvers.compiled import compile_releasing_gil, release_gil_in_kernels
+
+    def heavy(x):                        # one fused elementwise kernel and a sum
+        for _ in range(10):
+            x = torch.sin(x) + 0.5
+        return x.sum()
+
+    assert release_gil_in_kernels()
+    f = compile_releasing_gil(heavy, dynamic=False)
+    x = torch.rand(2 ** 23)
+    f(x)                                 # compiled here
+    ticks, stop = [], threading.Event()
+
+    def count():
+        while not stop.is_set():
+            ticks.append(time.perf_counter())
+
+    thread = threading.Thread(target=count)
+    thread.start()
+    time.sleep(0.02)
+    start = time.perf_counter()
+    total = f(x)
+    end = time.perf_counter()
+    stop.set()
+    thread.join()
+    torch.testing.assert_close(total, heavy(x), rtol=1e-4, atol=0)
+    # the longest the other thread stood still inside the call: a switch interval or two, not the whole kernel
+    gaps = np.diff([start, *[t for t in ticks if start < t < end], end])
+    assert gaps.max() < 0.25 * (end - start), (gaps.max(), end - start)

@@ -424,12 +424,12 @@ class Episode:
                 for step in range(max_steps):
                     if env.done:                  # a replay ran out of data
                         break
-                    step_start = time.perf_counter()
                     t = env.t
                     if t >= sim["max_time"] - 1e-9:     # a live robot skips the ticks the loop overran
                         break
                     if self.realtime and not env.live:  # hold the control period in wall-clock time
                         time.sleep(max(0.0, wall_start + t - time.perf_counter()))
+                    step_start = time.perf_counter()    # the step's compute, not the wait for its tick
                     arrived = [self._typed.pop(0) for _ in range(len(self._typed))] + env.take_commands()
                     for text in arrived:
                         self.commands.append((t, text))            # logged in results.json

@@ -16,6 +16,7 @@ from typing import Callable, Sequence
 import torch
 from torch import Tensor
 
+from solvers.compiled import compile_releasing_gil
 from solvers.dynamics import ControlAffineDynamics
 from solvers.grid import Grid
 from solvers.hji.derivatives import pad_extrapolate, pad_periodic, scheme as get_scheme
@@ -103,7 +104,8 @@ class WindowIntegrator:
             dynamo = torch._dynamo.config
             dynamo.recompile_limit = max(dynamo.recompile_limit, 256)
             dynamo.accumulated_recompile_limit = max(dynamo.accumulated_recompile_limit, 4096)
-            self.fused_step = _eager_on_failure(torch.compile(self.step, dynamic=False), self.step)
+            # its kernels release the GIL, as eager ops do: the loop's thread runs beside an update's
+            self.fused_step = _eager_on_failure(compile_releasing_gil(self.step, dynamic=False), self.step)
 
     def rate(self, work: Tensor) -> Tensor:
         """``dV/dτ`` on the window ``(*window_shape)`` from the working tensor (window + ghost cells)."""
