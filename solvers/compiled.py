@@ -12,6 +12,7 @@ alive), and an exception it throws is raised again once the GIL is back.
 """
 from __future__ import annotations
 
+import functools
 import logging
 from typing import Callable
 
@@ -43,13 +44,16 @@ def release_gil_in_kernels() -> bool:
     if current == RELEASING:
         return True
     if current != HOLDING:
-        if not getattr(release_gil_in_kernels, "warned", False):
-            release_gil_in_kernels.warned = True
-            log.info("torch %s: inductor's kernel binding is not the known one; compiled kernels keep the GIL "
-                     "(a thread beside them waits for each)", torch.__version__)
+        _say_unknown_binding(torch.__version__)
         return False
     binding.call_entry_function = RELEASING
     return True
+
+
+@functools.lru_cache(maxsize=1)
+def _say_unknown_binding(version: str) -> None:
+    log.info("torch %s: inductor's kernel binding is not the known one; compiled kernels keep the GIL (a thread "
+             "beside them waits for each)", version)
 
 
 def compile_releasing_gil(fn: Callable, **options) -> Callable:
