@@ -11,7 +11,7 @@ import torch
 from safelang.config import ConfigError, compose, validate
 from safelang.safety.filter import SafetyFilter, minimum_level
 from safelang.safety.imperfections import Imperfections, SimulatedBase, drive, next_period, velocity_after
-from safelang.safety.verify import Adversary
+from safelang.safety.verify import Adversary, brake_witness
 from solvers.dynamics import Unicycle3D
 
 F64 = dict(dtype=torch.float64)
@@ -109,6 +109,20 @@ def test_the_kobuki_base_derives_its_level_and_rejects_one_below_it():
         validate(compose("config=hardware", "filter.level=0.15"))
     assert compose("config=hardware", "base=ideal")["robot"]["delay_s"] == 0.0
     assert compose("config=sim_hallway", "base=kobuki")["robot"]["v_max"] == 0.5
+
+
+def test_the_derived_level_lets_the_brake_pass_its_hold_from_every_state_above_it(walled_room):
+    """The claim the level is derived for, sampled: from states just above it, at the top speed, the next
+    tick's prediction pushed E(D) toward the walls, the brake's hold passes (A). The sampler finds the states
+    that fail it once the level is 3 cm lower than derived."""
+    _, _, backend, _ = walled_room
+    kobuki = Imperfections(0.1, 0.02, 0.03, (1.0, 3.0))
+    level = minimum_level(backend.dynamics, 0.1, 8, 0.0364, kobuki)
+    filt = SafetyFilter(backend, backend.dynamics, level=level, dt=0.1, margin_error=0.0364, imperfections=kobuki)
+    derived = brake_witness(filt, 100_000, 0.06, torch.Generator().manual_seed(0))
+    assert derived.states > 1000 and derived.hold_fails == 0
+    filt.level = level - 0.03
+    assert brake_witness(filt, 100_000, 0.06, torch.Generator().manual_seed(0)).hold_fails > 0
 
 
 def _rollouts(backend, walls, filter_imperfections, world, starts, level):

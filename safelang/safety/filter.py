@@ -32,8 +32,9 @@ calls safe (``V > level``) by the slowest straight action; configs below it are 
 
 On a real base (:mod:`safelang.safety.imperfections`: delay, acceleration limits, pose error) both tests run on
 the ramped arc from the state the commands already in the pipe drive the robot to, less how far the true state
-can be from it; (A) also covers a brake tail, and the level is derived for all of it (docs/design.md,
-"Imperfect robots"). The filter keeps the command history this needs, one per robot of the batch.
+can be from it; (A) also covers a brake tail. The level is derived for the hold; the tail's feasibility at the
+next tick is not implied by it, and is measured (docs/design.md, "Imperfect robots";
+``benchmarks/level_witness.py``). The filter keeps the command history this needs, one per robot of the batch.
 """
 from __future__ import annotations
 
@@ -94,13 +95,16 @@ def position_error(dynamics: Unicycle3D, imperfections: Imperfections, t: float,
 def minimum_level(dynamics: Unicycle3D, dt: float, substeps: int, margin_error: float,
                   imperfections: Imperfections = Imperfections()) -> float:
     """The smallest sound ``level`` [m]: whenever the true state where the next command starts to act has
-    ``V > level`` (so ``g > level``), the command "slowest speed, straight" passes (A) at the next tick.
+    ``V > level`` (so ``g > level``), the command "slowest speed, straight" passes (A) on its hold at the next tick.
 
     The prediction from the next measurement lands within ``E(D)`` of that state (:func:`position_error`
     after the delay ``D``), the brake's ramped arc stays within its braking distance of its start, the
     interpolated margin is √2-Lipschitz, and (A) subtracts ``E`` at ``D + dt`` from the margin, so
     ``level ≥ threshold + √2 (E(D) + brake) + E(D + dt)``. For the ideal robot ``E(0) = 0``, the brake is the
-    slowest speed held for ``dt`` and ``E(dt)`` the disturbance's reach."""
+    slowest speed held for ``dt`` and ``E(dt)`` the disturbance's reach.
+
+    On a base with acceleration limits this covers the brake's hold, not its brake tail (test (A) checks both):
+    the tail's feasibility is measured (``benchmarks/level_witness.py``), not implied."""
     slow, fast, _ = _speed_bounds(dynamics, dt)
     delay = imperfections.delay_s
     before = position_error(dynamics, imperfections, delay, fast * delay, dt, substeps)

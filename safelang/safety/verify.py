@@ -26,6 +26,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from safelang.safety.filter import position_error
 from safelang.safety.imperfections import Imperfections, SimulatedBase, drive, next_period
 from solvers.dynamics import Unicycle3D, wrap_angle
 
@@ -233,6 +234,53 @@ class Adversary:
             out[case] = RolloutStats(r, int((worst[rows] < 0).sum()), float(worst[rows].min()),
                                      float(active[rows].sum()) / (steps * r))
         return out
+
+
+@dataclass
+class WitnessStats:
+    """How the brake fared as the derived level's witness (:func:`brake_witness`)."""
+
+    states: int              # sampled states with V just above the level
+    hold_fails: int          # states whose brake fails (A) on its hold (the derived level rules this out)
+    tail_fails: int          # ... on its hold or its brake tail (a base with acceleration limits)
+    worst_slack: float       # m: the smallest (A) bound of the brake, hold and tail, less the threshold
+
+
+def brake_witness(filter_, samples: int, band: float, generator: torch.Generator | None = None) -> WitnessStats:
+    """Sample the claim the sound level is derived for (:func:`~safelang.safety.filter.minimum_level`): where the
+    true state at which the next command acts has ``V > level``, the brake passes (A) at the next tick.
+
+    States uniform on the filter's value grid with ``V`` in ``(level, level + band)`` [m], the executed velocity
+    at the top speed with a uniform turn rate; the next tick's prediction ``E(D)`` off toward the failure set
+    (down the margin's gradient) at heading offsets ``0, ±q``, the measured pose where the delay drove from;
+    the brake is the filter's fallback command."""
+    backend, check, dyn, imp = filter_.backend, filter_.check, filter_.dynamics, filter_.imperfections
+    grid = backend.grid
+    lo, hi = torch.tensor(grid.lo, dtype=torch.float32), torch.tensor(grid.hi, dtype=torch.float32)
+    s = lo + (hi - lo) * torch.rand(samples, 3, generator=generator)
+    v = backend.value(s)
+    s = s[(v > filter_.level) & (v < filter_.level + band)]
+    n = len(s)
+    w = torch.stack([torch.full((n,), dyn.v_max), dyn.w_max * (2 * torch.rand(n, generator=generator) - 1)], -1)
+    e_delay = position_error(dyn, imp, imp.delay_s, dyn.v_max * imp.delay_s, check.dt, check.substeps)
+    grad = backend.gradient(s)[:, :2]
+    toward = -grad / grad.norm(dim=-1, keepdim=True).clamp(min=1e-9)
+    brake = filter_.fallback().expand(n, 1, 2)
+    hold_fail = tail_fail = torch.zeros(n, dtype=torch.bool)
+    worst = math.inf
+    for q in sorted({-imp.heading_error_rad, 0.0, imp.heading_error_rad}):
+        predicted = s.clone()
+        predicted[:, :2] += e_delay * toward
+        predicted[:, 2] += q
+        origin = predicted.clone()          # the measured pose the delay drove from
+        origin[:, :2] -= dyn.v_max * imp.delay_s * torch.stack([torch.cos(predicted[:, 2]), torch.sin(predicted[:, 2])], -1)
+        hold = check.contact(backend.margin, check.arc(predicted, brake, w), origin)[:, 0]
+        contact, _ = filter_.certify(predicted, brake, w, origin)
+        hold_fail = hold_fail | (hold <= filter_.threshold)
+        tail_fail = tail_fail | (contact[:, 0] <= filter_.threshold)
+        if n:
+            worst = min(worst, float((contact[:, 0] - filter_.threshold).min()))
+    return WitnessStats(n, int(hold_fail.sum()), int(tail_fail.sum()), worst)
 
 
 def _known(kind: str, options: Sequence[str], what: str) -> None:
