@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from safelang.config import ConfigError, compose, validate
-from safelang.safety.filter import SafetyFilter, minimum_level
+from safelang.safety.filter import SafetyFilter, brake_level, minimum_level
 from safelang.safety.imperfections import Imperfections, SimulatedBase, drive, next_period, velocity_after
 from safelang.safety.verify import Adversary, brake_witness
 from solvers.dynamics import Unicycle3D
@@ -84,7 +84,7 @@ def test_the_simulated_base_acts_after_the_delay_through_the_ramp():
         Imperfections(accel_limits=(1.0, 0.0))
 
 
-def test_the_derived_level_is_the_ideal_one_without_imperfections_and_grows_with_each():
+def test_the_derived_level_is_the_ideal_one_without_imperfections_and_grows_with_each_and_with_speed():
     dyn = Unicycle3D(0.0, 0.5, 1.0, 0.1)
     ideal = minimum_level(dyn, 0.1, 8, 0.04)
     assert ideal == pytest.approx(0.04 + (0.5 + 0.1 * math.sqrt(2)) * 0.1 / 16 + 0.1 * math.sqrt(2) * 0.1)
@@ -93,10 +93,20 @@ def test_the_derived_level_is_the_ideal_one_without_imperfections_and_grows_with
             Imperfections(pose_error_m=0.02), Imperfections(heading_error_rad=0.03)]
     levels = [minimum_level(dyn, 0.1, 8, 0.04, imp) for imp in each]
     assert all(level > ideal for level in levels)
-    # the pose error counts √2 (the next prediction) + 1 (this test) times; the ramp by its braking distance
+    # the pose error counts √2 (the next prediction) + 1 (this test) times
     assert levels[2] - ideal == pytest.approx(0.02 * (1 + math.sqrt(2)))
-    brake = 0.5 * 0.1 - 0.5 * 1.0 * 0.1 ** 2
-    assert levels[1] - ideal == pytest.approx(math.sqrt(2) * brake, abs=1e-3)
+    # a ramped base at rest brakes where it stands (only the ramp's integration error is added) ...
+    ramp = Imperfections(accel_limits=(1.0, 3.0))
+    assert levels[1] - ideal == pytest.approx(0.0, abs=1e-3)
+    # ... and at the top speed through its whole stop: 0.045 m in the hold, then 0.08 m over 0.4 s of tail,
+    # the disturbance's reach over the 0.5 s, the tail's own sample spacing
+    stop = 0.5 * 0.1 - 0.5 * 0.1 ** 2 + 0.4 * 0.4 - 0.5 * 0.4 ** 2
+    tail_threshold = 0.04 + (0.5 + 0.1 * math.sqrt(2)) * 0.1 / 8
+    expected = tail_threshold + math.sqrt(2) * stop + 0.1 * math.sqrt(2) * 0.5 + ramp.integration_error(0.5, 0.5, 40)
+    assert brake_level(dyn, 0.1, 8, 0.04, ramp, speed=0.5) == pytest.approx(expected, abs=1e-6)
+    table = [[brake_level(dyn, 0.1, 8, 0.04, ramp, speed=v, turn=w) for w in (0.0, 0.5, 1.0)] for v in (0.0, 0.1, 0.3, 0.5)]
+    assert all(row == sorted(row) for row in table) and all(list(c) == sorted(c) for c in zip(*table))
+    assert table[-1][-1] > table[0][0] + 0.2
     together = minimum_level(dyn, 0.1, 8, 0.04, Imperfections(0.1, 0.02, 0.03, (1.0, 3.0)))
     assert together >= max(levels)
 
@@ -105,24 +115,27 @@ def test_the_kobuki_base_derives_its_level_and_rejects_one_below_it():
     cfg = compose("config=hardware")
     validate(cfg)
     assert cfg["robot"]["delay_s"] == 0.1 and cfg["robot"]["accel_limits"] == [1.0, 3.0]
-    with pytest.raises(ConfigError, match=r"filter.level=0.15: below the sound minimum 0.2\d\d m .*delay"):
-        validate(compose("config=hardware", "filter.level=0.15"))
+    with pytest.raises(ConfigError, match=r"filter.level=0.12: below the sound minimum 0.1\d\d m .*delay"):
+        validate(compose("config=hardware", "filter.level=0.12"))
     assert compose("config=hardware", "base=ideal")["robot"]["delay_s"] == 0.0
     assert compose("config=sim_hallway", "base=kobuki")["robot"]["v_max"] == 0.5
 
 
-def test_the_derived_level_lets_the_brake_pass_its_hold_from_every_state_above_it(walled_room):
-    """The claim the level is derived for, sampled: from states just above it, at the top speed, the next
-    tick's prediction pushed E(D) toward the walls, the brake's hold passes (A). The sampler finds the states
-    that fail it once the level is 3 cm lower than derived."""
+@pytest.mark.parametrize("base, under", [(Imperfections(0.1, 0.02, 0.03, None), 0.06),
+                                         (Imperfections(0.1, 0.02, 0.03, (1.0, 3.0)), 0.2)], ids=["delay+pose", "kobuki"])
+def test_the_derived_level_lets_the_brake_pass_from_every_state_above_it(walled_room, base, under):
+    """The claim the level is derived for, sampled: from states just above the level for their velocity (the
+    top speed), the next tick's prediction pushed E(D) toward the walls, the brake passes (A), hold and brake
+    tail (at 0.5 m/s: at the room's 1 m/s the Kobuki's ramp needs more than the room has). The sampler finds
+    states that fail it below the derived level (the value's heading dependence gives the moving robot's tail
+    more room than the margin-only derivation counts on)."""
     _, _, backend, _ = walled_room
-    kobuki = Imperfections(0.1, 0.02, 0.03, (1.0, 3.0))
-    level = minimum_level(backend.dynamics, 0.1, 8, 0.0364, kobuki)
-    filt = SafetyFilter(backend, backend.dynamics, level=level, dt=0.1, margin_error=0.0364, imperfections=kobuki)
-    derived = brake_witness(filt, 100_000, 0.06, torch.Generator().manual_seed(0))
-    assert derived.states > 1000 and derived.hold_fails == 0
-    filt.level = level - 0.03
-    assert brake_witness(filt, 100_000, 0.06, torch.Generator().manual_seed(0)).hold_fails > 0
+    level = minimum_level(backend.dynamics, 0.1, 8, 0.0364, base)
+    filt = SafetyFilter(backend, backend.dynamics, level=level, dt=0.1, margin_error=0.0364, imperfections=base)
+    derived = brake_witness(filt, 100_000, 0.06, torch.Generator().manual_seed(0), speed=0.5)
+    assert derived.states > 1000 and derived.tail_fails == 0 and derived.worst_slack > 0
+    below = brake_witness(filt, 100_000, 0.06, torch.Generator().manual_seed(0), under=under, speed=0.5)
+    assert below.tail_fails > 0
 
 
 def _rollouts(backend, walls, filter_imperfections, world, starts, level):

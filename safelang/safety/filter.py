@@ -92,28 +92,57 @@ def position_error(dynamics: Unicycle3D, imperfections: Imperfections, t: float,
             + imp.integration_error(t, fast, steps))
 
 
-def minimum_level(dynamics: Unicycle3D, dt: float, substeps: int, margin_error: float,
-                  imperfections: Imperfections = Imperfections()) -> float:
-    """The smallest sound ``level`` [m]: whenever the true state where the next command starts to act has
-    ``V > level`` (so ``g > level``), the command "slowest speed, straight" passes (A) on its hold at the next tick.
+def brake_level(dynamics: Unicycle3D, dt: float, substeps: int, margin_error: float,
+                imperfections: Imperfections = Imperfections(), speed: float = 0.0, turn: float = 0.0) -> float:
+    """The smallest sound ``level`` [m] for a robot whose executed velocity is ``(speed, turn)`` [m/s, rad/s]
+    where the next command starts to act: whenever the true state there has ``V > level`` (so ``g > level``),
+    the brake — the command "slowest speed, straight" — passes (A) at the next tick, its hold and, on a base
+    with acceleration limits, its brake tail.
 
     The prediction from the next measurement lands within ``E(D)`` of that state (:func:`position_error`
-    after the delay ``D``), the brake's ramped arc stays within its braking distance of its start, the
-    interpolated margin is √2-Lipschitz, and (A) subtracts ``E`` at ``D + dt`` from the margin, so
-    ``level ≥ threshold + √2 (E(D) + brake) + E(D + dt)``. For the ideal robot ``E(0) = 0``, the brake is the
-    slowest speed held for ``dt`` and ``E(dt)`` the disturbance's reach.
+    after the delay ``D``); the brake's ramped arc stays within its braking distance ``b`` of its start during
+    the hold and ``b + b_tail(x)`` at a tail sample ``x`` s later (the tail lasts until the ramp reaches the
+    brake, :meth:`HoldCheck.tail_samples`); the interpolated margin is √2-Lipschitz, and (A) subtracts ``E`` at
+    each sample, so ``level ≥ threshold + √2 (E(D) + b) + E(D + dt)`` and, at every tail sample,
+    ``level ≥ tail threshold + √2 (E(D) + b + b_tail(x)) + E(D + dt + x)``. For the ideal robot the speed does
+    not matter (the brake acts at once, ``E(0) = 0``, no tail): the old minimum."""
+    slow, fast, dist = _speed_bounds(dynamics, dt)
+    imp, delay = imperfections, imperfections.delay_s
+    before = position_error(dynamics, imp, delay, fast * delay, dt, substeps)
+    brake = imp.brake_distance(slow, speed if imp.accel_limits is not None else slow, dt)
+    after = position_error(dynamics, imp, delay + dt, fast * (delay + dt), dt, substeps)
+    level = contact_threshold(dynamics, dt, substeps, margin_error) + math.sqrt(2) * (before + brake) + after
+    if imp.accel_limits is None:
+        return level
+    a_v, a_w = imp.accel_limits
+    v1 = max(slow, speed - a_v * dt) if speed >= slow else min(slow, speed + a_v * dt)   # after the brake's hold
+    w1 = max(0.0, abs(turn) - a_w * dt)
+    h = dt / TAIL_SAMPLES
+    tail_threshold = margin_error + (fast + dist) * h / 2
+    for x in tail_samples(abs(v1 - slow) / a_v, w1 / a_w, h):
+        travel = brake + imp.brake_distance(slow, v1, x)
+        e = position_error(dynamics, imp, delay + dt + x, fast * delay + travel, dt, substeps)
+        level = max(level, tail_threshold + math.sqrt(2) * (before + travel) + e)
+    return level
 
-    On a base with acceleration limits this covers the brake's hold, not its brake tail (test (A) checks both):
-    the tail's feasibility is measured (``benchmarks/level_witness.py``), not implied."""
-    slow, fast, _ = _speed_bounds(dynamics, dt)
-    delay = imperfections.delay_s
-    before = position_error(dynamics, imperfections, delay, fast * delay, dt, substeps)
-    after = position_error(dynamics, imperfections, delay + dt, fast * (delay + dt), dt, substeps)
-    return (contact_threshold(dynamics, dt, substeps, margin_error)
-            + math.sqrt(2) * (before + imperfections.brake_distance(slow, fast, dt)) + after)
+
+def tail_samples(ramp_v: float, ramp_w: float, h: float) -> list[float]:
+    """The brake tail's sample times [s] after the hold for a ramp that takes ``ramp_v`` s (speed) and
+    ``ramp_w`` s (turn rate) to reach the brake: every ``h`` s up to the first sample at or after its end
+    (between samples the spacing threshold covers the motion; none when the hold ends at the brake)."""
+    n = max(0, int(math.ceil(max(ramp_v, ramp_w) / h - 1e-9)))
+    return [h * (j + 1) for j in range(n)]
+
+
+def minimum_level(dynamics: Unicycle3D, dt: float, substeps: int, margin_error: float,
+                  imperfections: Imperfections = Imperfections()) -> float:
+    """The smallest sound ``level`` [m]: :func:`brake_level` of a robot at rest. A faster robot needs more
+    (:meth:`HoldCheck.successor_level`); for the ideal robot it is the same at every speed."""
+    return brake_level(dynamics, dt, substeps, margin_error, imperfections)
 
 
 TAIL_SAMPLES = 4        # samples per period of the brake tail (HoldCheck.brake_tail)
+LEVEL_LATTICE = (51, 11)  # speeds × turn rates at which a ramped base's level is tabulated (HoldCheck.successor_level)
 
 
 class HoldCheck:
@@ -170,6 +199,15 @@ class HoldCheck:
             after = [self.delay + self.dt + x for x in self._tail_times]
             self._tail_reach = torch.tensor([position_error(dynamics, imperfections, x, 0.0, dt, substeps) for x in after])
             self._tail_threshold = margin_error + (fast + dist) * dt / (2 * TAIL_SAMPLES)
+            # the sound level by the executed velocity where the next command acts (brake_level), on a lattice
+            # of speeds and turn rates, each entry the largest at or below it: read at the lattice point at or
+            # above a velocity, it bounds that velocity's level from above (the level grows with both)
+            speeds, turns = torch.linspace(0, fast, LEVEL_LATTICE[0]), torch.linspace(0, dynamics.w_max, LEVEL_LATTICE[1])
+            table = torch.tensor([[brake_level(dynamics, dt, substeps, margin_error, imperfections, float(v), float(w))
+                                   for w in turns] for v in speeds])
+            self._level_table = table.cummax(0).values.cummax(1).values
+            self._level_scale = (fast, max(dynamics.w_max, 1e-12))
+            self.fastest_level = float(self._level_table[-1, -1])
 
     @property
     def stateful(self) -> bool:
@@ -228,7 +266,33 @@ class HoldCheck:
         e = self._tail_reach.to(arc)
         if self._heading and origin is not None:
             e = e + self._heading * torch.linalg.vector_norm(tail[..., :2] - origin[:, None, None, :2].to(arc), dim=-1)
-        return _no_nan((margin(tail) - e).amin(-1)) - self._tail_threshold + self.threshold
+        # the tail lasts until the ramp from w_end reaches the brake (tail_samples); later samples do not count
+        h = self.dt / TAIL_SAMPLES
+        ramp = ((w_end - brake[..., 0, :]).abs() / accel).amax(-1)                               # (B, C) s
+        used = torch.ceil(ramp / h - 1e-9).clamp(min=0)
+        late = torch.arange(1, len(self._tail_times) + 1, device=arc.device) > used[..., None]
+        bound = torch.where(late, torch.tensor(float("inf"), dtype=arc.dtype, device=arc.device), margin(tail) - e)
+        return _no_nan(bound.amin(-1)) - self._tail_threshold + self.threshold
+
+    @property
+    def ramped(self) -> bool:
+        """The base has acceleration limits: its sound level grows with its speed (:meth:`level_at`)."""
+        return self._ramped
+
+    def level_at(self, velocity: Tensor) -> Tensor:
+        """:func:`brake_level` ``(...)`` [m] of executed velocities ``(..., 2)`` where the next command acts, read
+        from above on the tabulated lattice (a ramped base)."""
+        n_v, n_w = LEVEL_LATTICE
+        w = velocity.abs()
+        i = torch.ceil(w[..., 0] / self._level_scale[0] * (n_v - 1)).clamp(0, n_v - 1).long()
+        k = torch.ceil(w[..., 1] / self._level_scale[1] * (n_w - 1)).clamp(0, n_w - 1).long()
+        return self._level_table.to(velocity)[i, k]
+
+    def successor_level(self, velocity: Tensor, actions: Tensor) -> Tensor:
+        """The sound level ``(B, C)`` [m] at each action's successor (a ramped base): :meth:`level_at` the
+        executed velocity after its hold from ``velocity`` ``(B, 2)``."""
+        accel = self.imperfections.accel(actions)
+        return self.level_at(velocity_after(velocity[:, None, :].to(actions), actions, accel, self.dt))
 
     def committed(self, value, arc: Tensor, actions: Tensor, velocity: Tensor) -> Tensor:
         """Where each action leads ``(B, C)`` [m]: the smallest value at the corners of the disturbance box after
@@ -346,6 +410,14 @@ class SafetyFilter:
                                                                    self.fallback()))
         return contact, self.check.successor(self.backend.value, arc, origin), arc
 
+    def successor_level(self, velocity: Tensor | None, actions: Tensor) -> Tensor:
+        """The level ``(B, C)`` [m] test (B) holds each action's successor to: :attr:`level`, and on a ramped
+        base at least what its velocity after the hold needs (:meth:`HoldCheck.successor_level`)."""
+        level = torch.full(actions.shape[:-1], self.level, dtype=actions.dtype, device=actions.device)
+        if not self.check.ramped or velocity is None:
+            return level
+        return torch.maximum(level, self.check.successor_level(velocity, actions))
+
     def _history(self, n: int) -> tuple[Tensor, Tensor]:
         """``(pending (n, m, 2), velocity (n, 2))``, started at rest on the first call."""
         m = self.check.pipe[0]
@@ -385,7 +457,8 @@ class SafetyFilter:
                                   torch.full(batch, float("-inf")))
         value = self.backend.value(s)
         contact, successor = self.certify(start, a_nom[:, None, :], velocity, s)
-        rejected = ~((contact[:, 0] > self.threshold) & (successor[:, 0] > self.level))
+        level = self.successor_level(velocity, a_nom[:, None, :])
+        rejected = ~((contact[:, 0] > self.threshold) & (successor[:, 0] > level[:, 0]))
         action = a_nom.clone()          # an admissible nominal comes back exactly as given
         if rejected.any():
             action[rejected] = self._safe_action(start[rejected], a_nom[rejected],
@@ -403,9 +476,10 @@ class SafetyFilter:
         cand = torch.cat([self._lattice.expand(len(s), -1, -1), optimal[:, None], fallback[:, None]], 1)
         contact, successor, arc = self._certify(s, cand, velocity, origin)
         passes = contact > self.threshold
-        rank = successor
+        level = self.successor_level(velocity, cand)
+        rank = successor - level             # (B)'s slack: a faster successor must stay further above the level
         if self.check.tail_periods and velocity is not None:      # a ramped base: where each command leads
-            rank = torch.minimum(successor, self.check.committed(self.backend.value, arc, cand, velocity))
+            rank = torch.minimum(rank, self.check.committed(self.backend.value, arc, cand, velocity) - level)
         score = torch.where(passes, rank, torch.tensor(float("-inf")))
         # no action passes (A) on the rim of F̂ (closer than the contact threshold, not in it): the best
         # worst-case successor value; where that is not finite, the best contact bound; else the fallback
@@ -415,7 +489,7 @@ class SafetyFilter:
         if self.mode == "closest":
             span = (self.dynamics.control_hi - self.dynamics.control_lo).float().clamp(min=1e-6)
             dist = (((cand - a_nom[:, None]) / span) ** 2).sum(-1)
-            ok = passes & (successor > self.level + self.reserve)
+            ok = passes & (successor > level + self.reserve)
             nearest = torch.where(ok, dist, torch.full_like(dist, float("inf"))).argmin(-1)
             best = torch.where(ok.any(-1), nearest, best)
         action = cand[torch.arange(len(s)), best]

@@ -246,26 +246,35 @@ class WitnessStats:
     worst_slack: float       # m: the smallest (A) bound of the brake, hold and tail, less the threshold
 
 
-def brake_witness(filter_, samples: int, band: float, generator: torch.Generator | None = None) -> WitnessStats:
-    """Sample the claim the sound level is derived for (:func:`~safelang.safety.filter.minimum_level`): where the
-    true state at which the next command acts has ``V > level``, the brake passes (A) at the next tick.
+def brake_witness(filter_, samples: int, band: float, generator: torch.Generator | None = None,
+                  under: float = 0.0, speed: float | None = None) -> WitnessStats:
+    """Sample the claim the sound level is derived for (:func:`~safelang.safety.filter.brake_level`): where the
+    true state at which the next command acts has ``V`` above the level for its executed velocity, the brake
+    passes (A) at the next tick.
 
-    States uniform on the filter's value grid with ``V`` in ``(level, level + band)`` [m], the executed velocity
-    at the top speed with a uniform turn rate; the next tick's prediction ``E(D)`` off toward the failure set
-    (down the margin's gradient) at heading offsets ``0, ±q``, the measured pose where the delay drove from;
-    the brake is the filter's fallback command."""
+    States uniform on the filter's value grid, the executed velocity at ``speed`` [m/s] (default: the top speed)
+    with a uniform turn rate,
+    ``V`` in ``(level − under, level − under + band)`` [m] (``under > 0``: below the derived level, where the
+    claim may fail); the next tick's prediction ``E(D)`` off toward the failure set (down the margin's
+    gradient) at heading offsets ``0, ±q``, the measured pose where the delay drove from; the brake is the
+    filter's fallback command."""
     backend, check, dyn, imp = filter_.backend, filter_.check, filter_.dynamics, filter_.imperfections
     grid = backend.grid
     lo, hi = torch.tensor(grid.lo, dtype=torch.float32), torch.tensor(grid.hi, dtype=torch.float32)
     s = lo + (hi - lo) * torch.rand(samples, 3, generator=generator)
-    v = backend.value(s)
-    s = s[(v > filter_.level) & (v < filter_.level + band)]
+    w = torch.stack([torch.full((samples,), dyn.v_max if speed is None else speed), dyn.w_max * (2 * torch.rand(samples, generator=generator) - 1)], -1)
+    level = torch.full((samples,), filter_.level)
+    if check.ramped:
+        level = torch.maximum(level, check.level_at(w))
+    v = backend.value(s) - level + under
+    keep = (v > 0) & (v < band)
+    s, w = s[keep], w[keep]
     n = len(s)
-    w = torch.stack([torch.full((n,), dyn.v_max), dyn.w_max * (2 * torch.rand(n, generator=generator) - 1)], -1)
     e_delay = position_error(dyn, imp, imp.delay_s, dyn.v_max * imp.delay_s, check.dt, check.substeps)
     grad = backend.gradient(s)[:, :2]
     toward = -grad / grad.norm(dim=-1, keepdim=True).clamp(min=1e-9)
     brake = filter_.fallback().expand(n, 1, 2)
+    travel = imp.delay_s * w[:, 0:1]        # what the measured pose is behind the prediction
     hold_fail = tail_fail = torch.zeros(n, dtype=torch.bool)
     worst = math.inf
     for q in sorted({-imp.heading_error_rad, 0.0, imp.heading_error_rad}):
@@ -273,7 +282,7 @@ def brake_witness(filter_, samples: int, band: float, generator: torch.Generator
         predicted[:, :2] += e_delay * toward
         predicted[:, 2] += q
         origin = predicted.clone()          # the measured pose the delay drove from
-        origin[:, :2] -= dyn.v_max * imp.delay_s * torch.stack([torch.cos(predicted[:, 2]), torch.sin(predicted[:, 2])], -1)
+        origin[:, :2] -= travel * torch.stack([torch.cos(predicted[:, 2]), torch.sin(predicted[:, 2])], -1)
         hold = check.contact(backend.margin, check.arc(predicted, brake, w), origin)[:, 0]
         contact, _ = filter_.certify(predicted, brake, w, origin)
         hold_fail = hold_fail | (hold <= filter_.threshold)
