@@ -103,10 +103,12 @@ class Episode:
             imp = self.filter.imperfections
             if not imp.ideal:
                 log.info("filter: the base's imperfections are in the level and the tests: commands act %.2f s after "
-                         "they are issued, %s, the pose is off by up to %.3f m / %.3f rad; brake tail of %d periods",
+                         "they are issued, %s, the pose is off by up to %.3f m / %.3f rad%s",
                          imp.delay_s, "at once" if imp.accel_limits is None else
                          "ramping at %g m/s², %g rad/s²" % imp.accel_limits, imp.pose_error_m, imp.heading_error_rad,
-                         self.filter.check.tail_periods)
+                         "" if not self.filter.check.ramped else
+                         "; the level grows with the speed: %.3f m at %g m/s (brake tail up to %d periods)"
+                         % (self.filter.check.fastest_level, self.filter.dynamics.v_max, self.filter.check.tail_periods))
         # the predictor needs images when it detects language constraints or maps obstacles from depth
         self.perceives = ex.perceives(cfg)
         self.commands = sorted(((float(c["t"]), c["text"]) for c in cfg.get("commands") or []), key=lambda c: c[0])
@@ -534,6 +536,8 @@ class Episode:
                     "value_staleness_s": {"max": self.max_staleness, "final": self.staleness(rows[-1]["t"]) if rows else 0.0},
                     "filter_level": None if self.filter is None else
                     {"level_m": self.filter.level, "minimum_m": self.filter.minimum_level,
+                     "at_top_speed_m": max(self.filter.level, self.filter.check.fastest_level) if self.filter.check.ramped
+                     else self.filter.level,
                      "base": {**dataclasses.asdict(self.filter.imperfections), "accel_limits": None if
                               self.filter.imperfections.accel_limits is None else
                               list(self.filter.imperfections.accel_limits)}},

@@ -32,9 +32,8 @@ calls safe (``V > level``) by the slowest straight action; configs below it are 
 
 On a real base (:mod:`safelang.safety.imperfections`: delay, acceleration limits, pose error) both tests run on
 the ramped arc from the state the commands already in the pipe drive the robot to, less how far the true state
-can be from it; (A) also covers a brake tail. The level is derived for the hold; the tail's feasibility at the
-next tick is not implied by it, and is measured (docs/design.md, "Imperfect robots";
-``benchmarks/level_witness.py``). The filter keeps the command history this needs, one per robot of the batch.
+can be from it; (A) also covers a brake tail, and (B) holds each successor to the level its velocity needs
+(:func:`brake_level`: the brake's hold and tail at the next tick; docs/design.md, "Imperfect robots"). The filter keeps the command history this needs, one per robot of the batch.
 """
 from __future__ import annotations
 
