@@ -33,7 +33,8 @@ calls safe (``V > level``) by the slowest straight action; configs below it are 
 On a real base (:mod:`safelang.safety.imperfections`: delay, acceleration limits, pose error) both tests run on
 the ramped arc from the state the commands already in the pipe drive the robot to, less how far the true state
 can be from it; (A) also covers a brake tail, and (B) holds each successor to the level its velocity needs
-(:func:`brake_level`: the brake's hold and tail at the next tick; docs/design.md, "Imperfect robots"). The filter keeps the command history this needs, one per robot of the batch.
+(:func:`brake_level`: the brake's hold and tail at the next tick; docs/design.md, "Imperfect robots"). The
+filter keeps the command history this needs, one per robot of the batch.
 """
 from __future__ import annotations
 
@@ -101,7 +102,7 @@ def brake_level(dynamics: Unicycle3D, dt: float, substeps: int, margin_error: fl
     The prediction from the next measurement lands within ``E(D)`` of that state (:func:`position_error`
     after the delay ``D``); the brake's ramped arc stays within its braking distance ``b`` of its start during
     the hold and ``b + b_tail(x)`` at a tail sample ``x`` s later (the tail lasts until the ramp reaches the
-    brake, :meth:`HoldCheck.tail_samples`); the interpolated margin is √2-Lipschitz, and (A) subtracts ``E`` at
+    brake, :func:`tail_samples`); the interpolated margin is √2-Lipschitz, and (A) subtracts ``E`` at
     each sample, so ``level ≥ threshold + √2 (E(D) + b) + E(D + dt)`` and, at every tail sample,
     ``level ≥ tail threshold + √2 (E(D) + b + b_tail(x)) + E(D + dt + x)``. For the ideal robot the speed does
     not matter (the brake acts at once, ``E(0) = 0``, no tail): the old minimum."""
