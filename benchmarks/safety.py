@@ -4,7 +4,7 @@ ideal robot and on an imperfect base (actuation delay, acceleration limits, pose
     python benchmarks/safety.py [--configs sim_home_gym,sim_hallway,household,hardware] [--backends grid,neural]
                                 [--worlds none,delay,accel,pose,all,delay2,accel2,pose2,all2,unaware]
                                 [--rollouts 16] [--all-rollouts 128] [--steps 60] [--base kobuki]
-                                [--json out.json] [override ...]
+                                [--jobs 1] [--json out.json] [override ...]
 
 For each config the value function of the *true* failure set F* (walls, furniture and every semantic object,
 rasterised conservatively, inflated by the robot radius) is solved with that config's own settings on the
@@ -17,13 +17,18 @@ built for the ideal robot at its own level — what the project had before). Eve
 disturbance (safelang/safety/verify.py, ``delayed`` the delay-aware one) from ``--rollouts`` starts the filter
 calls safe (``--all-rollouts`` of them in ``all``, the world the guarantee is for), as one batch. An *entry* is a rollout whose disc overlapped a footprint of F* at any integration
 sub-step (exact geometry, `Box.distance`). Extra arguments are Hydra overrides applied to every config.
+``--jobs J`` runs the configs in ``J`` processes (the cores shared among them); ``--json`` is rewritten after
+every row (one process) or every config (several), so an interrupted run keeps what it measured.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
+import os
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -63,49 +68,85 @@ def main(argv=None) -> list[dict]:
                     help="starts per case in the world the guarantee is for (all imperfections at the bounds)")
     ap.add_argument("--steps", type=int, default=60, help="control periods per rollout")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--jobs", type=int, default=1, help="processes, each running whole configs")
     ap.add_argument("--json", type=Path)
     args, overrides = ap.parse_known_args(argv)
-    torch.set_num_threads(max(1, min(2, torch.get_num_threads())))
+    if args.jobs < 1:
+        ap.error("--jobs must be >= 1")
+    for wname in args.worlds.split(","):
+        if wname not in WORLDS:
+            ap.error(f"unknown world {wname!r}; choose from {', '.join(WORLDS)}")
+    configs = args.configs.split(",")
+    jobs = min(args.jobs, len(configs))
+    threads = max(1, min(2, (os.cpu_count() or 1) // jobs))
     rows, begun = [], time.perf_counter()
-    for ci, name in enumerate(args.configs.split(",")):
-        for backend_name in args.backends.split(","):
-            cfg = compose(f"config={name}", f"brt={backend_name}", f"base={args.base}", f"seed={args.seed}", *overrides)
-            backend, scene, footprints, solve_s = ex.true_failure_backend(cfg)
-            aware = ex.make_filter(cfg, backend)
-            bounds = aware.imperfections
-            many = safe_starts(aware, footprints, ex.robot_radius(cfg), (0.0, 0.0), scene.size,
-                               max(args.rollouts, args.all_rollouts), seed=args.seed + 1000 * ci)
-            for wname in args.worlds.split(","):
-                # the filter is told the world's imperfections at the configured bounds, at the configured level
-                # (sound for each: every part's minimum is below the whole's); ``unaware``: the ideal robot's
-                # filter at the ideal robot's level
-                told = Imperfections() if wname == "unaware" else world(wname.rstrip("2"), bounds)
-                level = "auto" if wname == "unaware" else aware.level
-                filt = ex.make_filter({**cfg, "filter": {**cfg["filter"], "level": level},
-                                       "robot": {**cfg["robot"], "delay_s": told.delay_s, "accel_limits": told.accel_limits,
-                                                 "pose_error_m": told.pose_error_m,
-                                                 "heading_error_rad": told.heading_error_rad}}, backend)
-                adversary = Adversary(filt, footprints, ex.robot_radius(cfg), seed=args.seed, world=world(wname, bounds))
-                start = time.perf_counter()
-                starts = many[:args.all_rollouts if wname == "all" else args.rollouts]
-                stats = adversary.run_cases(starts, NOMINALS, DISTURBANCES, args.steps)
-                seconds = time.perf_counter() - start
-                for (nominal, disturbance), s in stats.items():
-                    rows.append({"config": name, "backend": backend_name, "world": wname, "mode": filt.mode,
-                                 "nominal": nominal, "disturbance": disturbance, "dt": cfg["sim"]["dt"],
-                                 "level": filt.level, "minimum_level": filt.minimum_level, "solve_s": solve_s,
-                                 "rollouts": s.rollouts, "entries": s.entries, "worst_clearance_m": s.worst_clearance,
-                                 "active_share": s.active_share, "seconds": seconds / len(stats)})
-                group = [r for r in rows if (r["config"], r["backend"], r["world"]) == (name, backend_name, wname)]
-                print(f"{name} | {backend_name} | {wname} | {sum(r['rollouts'] for r in group)} | "
-                      f"{sum(r['entries'] for r in group)} | "
-                      f"{100 * min(r['worst_clearance_m'] for r in group):.1f} | {seconds:.0f} s", flush=True)
-                if args.json:
-                    args.json.parent.mkdir(parents=True, exist_ok=True)
-                    args.json.write_text(json.dumps(rows, indent=2))
+    if jobs == 1:
+        torch.set_num_threads(threads)
+        for ci, name in enumerate(configs):
+            run_config(ci, name, args, overrides, rows, args.json)
+    else:
+        with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+            futures = [pool.submit(_worker, ci, name, args, overrides, threads) for ci, name in enumerate(configs)]
+            for future in as_completed(futures):
+                rows.extend(future.result())
+                write(args.json, rows)
+        order = {name: i for i, name in enumerate(configs)}
+        rows.sort(key=lambda r: order[r["config"]])          # stable: each config's rows keep their order
+    write(args.json, rows)
     summarize(rows, time.perf_counter() - begun)
     if args.json:
         print(f"wrote {args.json}")
+    return rows
+
+
+def _worker(ci: int, name: str, args: argparse.Namespace, overrides: list[str], threads: int) -> list[dict]:
+    torch.set_num_threads(threads)
+    return run_config(ci, name, args, overrides, [])
+
+
+def write(path: Path | None, rows: list[dict]) -> None:
+    if path:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(rows, indent=2))
+
+
+def run_config(ci: int, name: str, args: argparse.Namespace, overrides: list[str], rows: list[dict],
+               out: Path | None = None) -> list[dict]:
+    """Every backend × world of config ``name`` (the ``ci``-th: its starts' seed); appends to ``rows``
+    (rewritten to ``out`` after each world) and returns it."""
+    for backend_name in args.backends.split(","):
+        cfg = compose(f"config={name}", f"brt={backend_name}", f"base={args.base}", f"seed={args.seed}", *overrides)
+        backend, scene, footprints, solve_s = ex.true_failure_backend(cfg)
+        aware = ex.make_filter(cfg, backend)
+        bounds = aware.imperfections
+        many = safe_starts(aware, footprints, ex.robot_radius(cfg), (0.0, 0.0), scene.size,
+                           max(args.rollouts, args.all_rollouts), seed=args.seed + 1000 * ci)
+        for wname in args.worlds.split(","):
+            # the filter is told the world's imperfections at the configured bounds, at the configured level
+            # (sound for each: every part's minimum is below the whole's); ``unaware``: the ideal robot's
+            # filter at the ideal robot's level
+            told = Imperfections() if wname == "unaware" else world(wname.rstrip("2"), bounds)
+            level = "auto" if wname == "unaware" else aware.level
+            filt = ex.make_filter({**cfg, "filter": {**cfg["filter"], "level": level},
+                                   "robot": {**cfg["robot"], "delay_s": told.delay_s, "accel_limits": told.accel_limits,
+                                             "pose_error_m": told.pose_error_m,
+                                             "heading_error_rad": told.heading_error_rad}}, backend)
+            adversary = Adversary(filt, footprints, ex.robot_radius(cfg), seed=args.seed, world=world(wname, bounds))
+            start = time.perf_counter()
+            starts = many[:args.all_rollouts if wname == "all" else args.rollouts]
+            stats = adversary.run_cases(starts, NOMINALS, DISTURBANCES, args.steps)
+            seconds = time.perf_counter() - start
+            for (nominal, disturbance), s in stats.items():
+                rows.append({"config": name, "backend": backend_name, "world": wname, "mode": filt.mode,
+                             "nominal": nominal, "disturbance": disturbance, "dt": cfg["sim"]["dt"],
+                             "level": filt.level, "minimum_level": filt.minimum_level, "solve_s": solve_s,
+                             "rollouts": s.rollouts, "entries": s.entries, "worst_clearance_m": s.worst_clearance,
+                             "active_share": s.active_share, "seconds": seconds / len(stats)})
+            group = [r for r in rows if (r["config"], r["backend"], r["world"]) == (name, backend_name, wname)]
+            print(f"{name} | {backend_name} | {wname} | {sum(r['rollouts'] for r in group)} | "
+                  f"{sum(r['entries'] for r in group)} | "
+                  f"{100 * min(r['worst_clearance_m'] for r in group):.1f} | {seconds:.0f} s", flush=True)
+            write(out, rows)
     return rows
 
 
