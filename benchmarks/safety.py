@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import json
 import multiprocessing
-import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -78,7 +77,7 @@ def main(argv=None) -> list[dict]:
             ap.error(f"unknown world {wname!r}; choose from {', '.join(WORLDS)}")
     configs = args.configs.split(",")
     jobs = min(args.jobs, len(configs))
-    threads = max(1, min(2, (os.cpu_count() or 1) // jobs))
+    threads = max(1, min(2, torch.get_num_threads() // jobs))    # OMP_NUM_THREADS is respected, as before
     rows, begun = [], time.perf_counter()
     if jobs == 1:
         torch.set_num_threads(threads)
