@@ -55,6 +55,11 @@ def test_the_ramped_drive_matches_a_fine_integration_within_its_bound():
     assert abs(float(states[0, -1, 2]) - ref[2]) < 1e-9                      # headings are exact
     np.testing.assert_allclose(w[0].numpy(), w_ref, atol=1e-9)
     torch.testing.assert_close(w, torch.tensor([[0.15, 0.65]], **F64))      # 0.9 then 0.0 at 1 m/s²; ±1 at 3 rad/s²
+    # an output time handed over in float32 (0.15 → 0.15000000596) is the end it means, not a point past it
+    late, _ = drive(s, w0, commands, [0.05, 0.1], [0.05, float(torch.tensor(0.15))], torch.tensor(accel, **F64), substeps=2)
+    torch.testing.assert_close(late, states)
+    with pytest.raises(ValueError, match="output times"):
+        drive(s, w0, commands, [0.05, 0.1], [0.2], torch.tensor(accel, **F64))
     # velocity_after ramps each component at its own rate and stops at the command
     torch.testing.assert_close(velocity_after(torch.zeros(2, **F64), torch.tensor([0.05, -2.0], **F64),
                                               torch.tensor(accel, **F64), 0.1), torch.tensor([0.05, -0.3], **F64))
@@ -92,9 +97,12 @@ def test_the_derived_level_is_the_ideal_one_without_imperfections_and_grows_with
     each = [Imperfections(delay_s=0.1), Imperfections(accel_limits=(1.0, 3.0)),
             Imperfections(pose_error_m=0.02), Imperfections(heading_error_rad=0.03)]
     levels = [minimum_level(dyn, 0.1, 8, 0.04, imp) for imp in each]
-    assert all(level > ideal for level in levels)
-    # the pose error counts √2 (the next prediction) + 1 (this test) times
-    assert levels[2] - ideal == pytest.approx(0.02 * (1 + math.sqrt(2)))
+    assert all(level > ideal for level in levels[:3])
+    # a heading error turns paths about the measured pose: a brake that stands still is not moved by it (it
+    # widens (B)'s headings, test_test_b_box_holds_every_place_the_next_prediction_can_land)
+    assert levels[3] == pytest.approx(ideal)
+    # the pose error counts once here (this test's samples; (B)'s box holds where the next prediction lands)
+    assert levels[2] - ideal == pytest.approx(0.02)
     # a ramped base at rest brakes where it stands (only the ramp's integration error is added) ...
     ramp = Imperfections(accel_limits=(1.0, 3.0))
     assert levels[1] - ideal == pytest.approx(0.0, abs=1e-3)
@@ -115,8 +123,8 @@ def test_the_kobuki_base_derives_its_level_and_rejects_one_below_it():
     cfg = compose("config=hardware")
     validate(cfg)
     assert cfg["robot"]["delay_s"] == 0.1 and cfg["robot"]["accel_limits"] == [1.0, 3.0]
-    with pytest.raises(ConfigError, match=r"filter.level=0.12: below the sound minimum 0.1\d\d m .*delay"):
-        validate(compose("config=hardware", "filter.level=0.12"))
+    with pytest.raises(ConfigError, match=r"filter.level=0.08: below the sound minimum 0.09\d m .*delay"):
+        validate(compose("config=hardware", "filter.level=0.08"))
     assert compose("config=hardware", "base=ideal")["robot"]["delay_s"] == 0.0
     assert compose("config=sim_hallway", "base=kobuki")["robot"]["v_max"] == 0.5
 
@@ -136,6 +144,50 @@ def test_the_derived_level_lets_the_brake_pass_from_every_state_above_it(walled_
     assert derived.states > 1000 and derived.tail_fails == 0 and derived.worst_slack > 0
     below = brake_witness(filt, 100_000, 0.06, torch.Generator().manual_seed(0), under=under, speed=0.5)
     assert below.tail_fails > 0
+
+
+def test_test_b_box_holds_every_place_the_next_prediction_can_land():
+    """(B) takes V over a box about this tick's predicted successor; the level's claim starts from the next
+    tick's prediction. Driven exactly (a fine ramp) from true states under the extreme disturbance, measured
+    off by the pose bounds at both ticks, the next prediction lands inside the box, its heading within ±2q —
+    and a box that counts one tick's pose error only is too small."""
+    from safelang.safety.filter import HoldCheck
+    from solvers.dynamics import wrap_angle
+
+    dyn, dt, base = Unicycle3D(0.0, 0.5, 1.0, 0.1), 0.1, Imperfections(0.1, 0.02, 0.03, (1.0, 3.0))
+    check = HoldCheck(dyn, dt, 8, 0.0364, base)
+    g = torch.Generator().manual_seed(0)
+    n, p, q = 2000, base.pose_error_m, base.heading_error_rad
+    lo, hi = torch.tensor([0.0, -1.0], **F64), torch.tensor([0.5, 1.0], **F64)
+
+    def commands(*shape):
+        return lo + (hi - lo) * torch.rand(*shape, 2, generator=g, **F64)
+
+    def measured(true):
+        angle = 2 * math.pi * torch.rand(len(true), generator=g, **F64)
+        turn = q * torch.sign(torch.rand(len(true), generator=g, **F64) - 0.5)
+        return torch.stack([true[:, 0] + p * torch.cos(angle), true[:, 1] + p * torch.sin(angle), true[:, 2] + turn], -1)
+
+    true0 = torch.cat([4 * torch.rand(n, 2, generator=g, **F64), math.pi * (2 * torch.rand(n, 1, generator=g, **F64) - 1)], -1)
+    w0, pending, action = commands(n), commands(n, 1), commands(n)
+    m0 = measured(true0)
+    start, w_start = check.predict(m0, w0, pending)
+    end = check.arc(start, action[:, None], w_start)
+    box = check.successor_box(end, m0)[:, 0]                                  # (n, 12, 3)
+    centre = end[:, 0, -1]
+    # the truth over the period, the disturbance at a corner of its box all along
+    queue = torch.cat([pending, action[:, None]], 1)
+    spans = next_period(check.pipe, dt)
+    true1, w1 = drive(true0, w0, queue[:, :len(spans)], spans, [dt], check.imperfections.accel(true0), substeps=400)
+    d = dyn.d_max * torch.sign(torch.rand(n, 2, generator=g, **F64) - 0.5)
+    true1 = true1[:, 0] + torch.nn.functional.pad(d * dt, (0, 1))
+    nxt, _ = check.predict(measured(true1), w1, action[:, None])
+    half = (box[..., :2] - centre[:, None, :2]).abs().amax(1)                 # (n, 2)
+    off = (nxt[:, :2] - centre[:, :2]).abs()
+    assert bool((off <= half + 1e-6).all())
+    assert float(wrap_angle(nxt[:, 2] - centre[:, 2]).abs().max()) <= 2 * q + 1e-6
+    assert float((box[..., 2] - centre[:, None, 2]).abs().max()) == pytest.approx(2 * q)
+    assert bool((off > half - p).any())
 
 
 def _rollouts(backend, walls, filter_imperfections, world, starts, level):

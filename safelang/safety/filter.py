@@ -31,10 +31,11 @@ grid) it applies :meth:`SafetyFilter.fallback`.
 calls safe (``V > level``) by the slowest straight action; configs below it are rejected at start-up.
 
 On a real base (:mod:`safelang.safety.imperfections`: delay, acceleration limits, pose error) both tests run on
-the ramped arc from the state the commands already in the pipe drive the robot to, less how far the true state
-can be from it; (A) also covers a brake tail, and (B) holds each successor to the level its velocity needs
-(:func:`brake_level`: the brake's hold and tail at the next tick; docs/design.md, "Imperfect robots"). The
-filter keeps the command history this needs, one per robot of the batch.
+the ramped arc from the state the commands already in the pipe drive the robot to: (A) less how far the true
+state can be from each sample, and also over a brake tail; (B) over the box where the next tick's prediction
+can land (:func:`prediction_spread`), held to the level the successor's velocity needs (:func:`brake_level`:
+the brake's hold and tail from that prediction; docs/design.md, "Imperfect robots"). The filter keeps the
+command history this needs, one per robot of the batch.
 """
 from __future__ import annotations
 
@@ -92,26 +93,45 @@ def position_error(dynamics: Unicycle3D, imperfections: Imperfections, t: float,
             + imp.integration_error(t, fast, steps))
 
 
+def prediction_spread(dynamics: Unicycle3D, imperfections: Imperfections, dt: float, substeps: int) -> float:
+    """How far [m], beyond the disturbance's box over one period, the next tick's prediction of the state its
+    command acts at can be from this tick's predicted successor (test (B) takes ``V`` over that box, widened
+    by this plus the heading error times this tick's chord, at headings ``±2q``).
+
+    Both predictions drive the same commands, each from its own measured pose: each is off by its pose error
+    (the heading error turning its path about its start: ``q`` times the chord, at most ``v_max · D`` for the
+    next one) and its integration error. The true state moves by the disturbance's integral over
+    ``[t_k, t_{k+1} + D]``, the next prediction misses the part over its own delay ``[t_{k+1}, t_{k+1} + D]``,
+    so their difference keeps only the period ``[t_k, t_{k+1}]`` — exactly (the disturbance does not touch the
+    heading). Headings: exact along both paths, so the two heading errors (``±q`` each) are all."""
+    _, fast, _ = _speed_bounds(dynamics, dt)
+    imp, delay = imperfections, imperfections.delay_s
+
+    def integration(t: float) -> float:
+        return imp.integration_error(t, fast, substeps * max(1, int(math.ceil(t / dt - 1e-9))))
+
+    return 2 * imp.pose_error_m + imp.heading_error_rad * fast * delay + integration(delay + dt) + integration(delay)
+
+
 def brake_level(dynamics: Unicycle3D, dt: float, substeps: int, margin_error: float,
                 imperfections: Imperfections = Imperfections(), speed: float = 0.0, turn: float = 0.0) -> float:
     """The smallest sound ``level`` [m] for a robot whose executed velocity is ``(speed, turn)`` [m/s, rad/s]
-    where the next command starts to act: whenever the true state there has ``V > level`` (so ``g > level``),
-    the brake — the command "slowest speed, straight" — passes (A) at the next tick, its hold and, on a base
-    with acceleration limits, its brake tail.
+    where the next command starts to act: whenever the next tick's prediction of that state has ``V > level``
+    (so ``g > level`` there), the brake — the command "slowest speed, straight" — passes (A) at that tick, its
+    hold and, on a base with acceleration limits, its brake tail. Test (B) holds every place that prediction
+    can land above the level (:func:`prediction_spread`).
 
-    The prediction from the next measurement lands within ``E(D)`` of that state (:func:`position_error`
-    after the delay ``D``); the brake's ramped arc stays within its braking distance ``b`` of its start during
-    the hold and ``b + b_tail(x)`` at a tail sample ``x`` s later (the tail lasts until the ramp reaches the
-    brake, :func:`tail_samples`); the interpolated margin is √2-Lipschitz, and (A) subtracts ``E`` at
-    each sample, so ``level ≥ threshold + √2 (E(D) + b) + E(D + dt)`` and, at every tail sample,
-    ``level ≥ tail threshold + √2 (E(D) + b + b_tail(x)) + E(D + dt + x)``. For the ideal robot the speed does
-    not matter (the brake acts at once, ``E(0) = 0``, no tail): the old minimum."""
+    The brake's ramped arc from the prediction stays within its braking distance ``b`` of it during the hold
+    and ``b + b_tail(x)`` at a tail sample ``x`` s later (the tail lasts until the ramp reaches the brake,
+    :func:`tail_samples`); the interpolated margin is √2-Lipschitz, and (A) subtracts ``E`` at each sample
+    (:func:`position_error`), so ``level ≥ threshold + √2 b + E(D + dt)`` and, at every tail sample,
+    ``level ≥ tail threshold + √2 (b + b_tail(x)) + E(D + dt + x)``. For the ideal robot the speed does not
+    matter (the brake acts at once, no tail): the old minimum."""
     slow, fast, dist = _speed_bounds(dynamics, dt)
     imp, delay = imperfections, imperfections.delay_s
-    before = position_error(dynamics, imp, delay, fast * delay, dt, substeps)
     brake = imp.brake_distance(slow, speed if imp.accel_limits is not None else slow, dt)
-    after = position_error(dynamics, imp, delay + dt, fast * (delay + dt), dt, substeps)
-    level = contact_threshold(dynamics, dt, substeps, margin_error) + math.sqrt(2) * (before + brake) + after
+    after = position_error(dynamics, imp, delay + dt, fast * delay + brake, dt, substeps)
+    level = contact_threshold(dynamics, dt, substeps, margin_error) + math.sqrt(2) * brake + after
     if imp.accel_limits is None:
         return level
     a_v, a_w = imp.accel_limits
@@ -122,7 +142,7 @@ def brake_level(dynamics: Unicycle3D, dt: float, substeps: int, margin_error: fl
     for x in tail_samples(abs(v1 - slow) / a_v, w1 / a_w, h):
         travel = brake + imp.brake_distance(slow, v1, x)
         e = position_error(dynamics, imp, delay + dt + x, fast * delay + travel, dt, substeps)
-        level = max(level, tail_threshold + math.sqrt(2) * (before + travel) + e)
+        level = max(level, tail_threshold + math.sqrt(2) * travel + e)
     return level
 
 
@@ -150,9 +170,9 @@ class HoldCheck:
 
     With a real base (:class:`~safelang.safety.imperfections.Imperfections`) the command acts ``delay`` s
     after it is issued, from the state the commands already in the pipe drive the robot to (:meth:`predict`),
-    through the ramp from the velocity it has then; the tests then run on that ramped arc, each sample's margin
-    less how far the true state can be from it (:func:`position_error`), the successor's value at the corners
-    of that box and of the heading error.
+    through the ramp from the velocity it has then; the tests then run on that ramped arc: (A) each sample's
+    margin less how far the true state can be from it (:func:`position_error`), (B) the value over the box
+    where the next tick's prediction can land (:meth:`successor_box`).
 
     Args:
         dynamics: the model (:class:`~solvers.dynamics.Unicycle3D`: ``hold`` and ``disturbance_reach``).
@@ -171,20 +191,21 @@ class HoldCheck:
         self.minimum_level = minimum_level(dynamics, dt, substeps, margin_error, imperfections)
         self.pipe = imperfections.pipe(self.dt)                 # (commands in the pipe, the oldest's time left)
         self.delay = imperfections.delay_s
-        self.times = dt * torch.arange(1, substeps + 1, dtype=torch.float32) / substeps
+        self._sample_times = [self.dt * (j + 1) / self.substeps for j in range(self.substeps)]     # [s]
+        self.times = torch.tensor(self._sample_times, dtype=torch.float32)
         ahead = [self.delay + float(t) for t in self.times]      # when the samples happen, from now [s]
         # the part of E that does not depend on the path: pose error + disturbance reach + integration error
         self._reach = torch.tensor([position_error(dynamics, imperfections, t, 0.0, dt, substeps) for t in ahead])
         self._heading = imperfections.heading_error_rad
-        rx, ry, _ = dynamics.disturbance_reach(ahead[-1])     # the successor's disturbance box, exactly
-        self._box = torch.tensor([rx, ry])
-        self._pose_part = float(self._reach[-1]) - math.hypot(rx, ry)   # the rest of E there (a disc)
-        self._signs = torch.tensor([[sx, sy, 0.0] for sx in (-1, 1) for sy in (-1, 1)])
-        # the disturbance's box over one hold: the sampled-data correction's recursion (the pose error and the
-        # delay's reach do not accumulate from hold to hold, so they stay out of it)
+        # the disturbance's box over one hold: test (B)'s box (widened by the prediction_spread) and the
+        # sampled-data correction's recursion (the pose error and the delay's reach do not accumulate from hold
+        # to hold, so they stay out of it)
         hx, hy, _ = dynamics.disturbance_reach(self.dt)
+        self._box = torch.tensor([hx, hy])
+        self._spread = prediction_spread(dynamics, imperfections, dt, substeps)
+        self._signs = torch.tensor([[sx, sy, 0.0] for sx in (-1, 1) for sy in (-1, 1)])
         self.corners = self._signs * torch.tensor([hx, hy, 0.0])
-        self._corner_heading = [0.0] if self._heading == 0 else [-self._heading, 0.0, self._heading]
+        self._corner_heading = [0.0] if self._heading == 0 else [-2 * self._heading, 0.0, 2 * self._heading]
         self._ramped = imperfections.accel_limits is not None
         # the brake tail (a base with acceleration limits): after the hold, the fallback command until the
         # velocity has ramped to it from anywhere, sampled TAIL_SAMPLES times a period
@@ -232,7 +253,7 @@ class HoldCheck:
         if not self._ramped or velocity is None:
             return self.dynamics.hold(s, actions, self.times.to(s))
         w0 = velocity[:, None, :].expand_as(actions).to(s)
-        return drive(s, w0, actions[..., None, :], [self.dt], [float(t) for t in self.times],
+        return drive(s, w0, actions[..., None, :], [self.dt], self._sample_times,
                      self.imperfections.accel(s), substeps=1)[0]
 
     def _error(self, arc: Tensor, origin: Tensor | None) -> Tensor:
@@ -307,11 +328,13 @@ class HoldCheck:
         box = self._signs.to(arc) * torch.tensor([rx, ry, 0.0], dtype=arc.dtype, device=arc.device)
         return _no_nan(value(end[..., None, :] + box).amin(-1))
 
-    def successor(self, value, arc: Tensor, origin: Tensor | None = None) -> Tensor:
-        """Test (B)'s bound ``(B, C)`` [m] on held arcs: the smallest value at the corners of the successor's
-        uncertainty box (disturbance reach and pose error; ± the heading error); NaN is ``-inf``."""
+    def successor_box(self, arc: Tensor, origin: Tensor | None = None) -> Tensor:
+        """Where the next tick's prediction of the state its command acts at can land ``(B, C, K, 3)``: the
+        corners of the box about each held arc's successor — the disturbance over one period, widened by
+        :func:`prediction_spread` and the heading error times the chord from the measured pose ``origin``
+        ``(B, 3)`` — each at headings ``0, ±2q`` (``K = 4``, or 12 with a heading error)."""
         end = arc[..., -1, :]
-        disc = self._pose_part + (0.0 if self._heading == 0 or origin is None else self._heading * torch.linalg.vector_norm(
+        disc = self._spread + (0.0 if self._heading == 0 or origin is None else self._heading * torch.linalg.vector_norm(
             end[..., :2] - origin[:, None, :2].to(arc), dim=-1))
         half = self._box.to(arc) + torch.as_tensor(disc, dtype=arc.dtype, device=arc.device)[..., None]  # (B, C, 2)|(2,)
         corners = self._signs.to(arc) * torch.nn.functional.pad(half, (0, 1))[..., None, :]   # (..., 4, 3)
@@ -319,7 +342,12 @@ class HoldCheck:
             turn = torch.nn.functional.pad(torch.tensor(self._corner_heading, dtype=arc.dtype, device=arc.device)[:, None],
                                            (2, 0))                                           # (3, 3)
             corners = (corners[..., :, None, :] + turn).flatten(-3, -2)                     # (..., 12, 3)
-        return _no_nan(value(end[..., None, :] + corners).amin(-1))
+        return end[..., None, :] + corners
+
+    def successor(self, value, arc: Tensor, origin: Tensor | None = None) -> Tensor:
+        """Test (B)'s bound ``(B, C)`` [m] on held arcs: the smallest value over :meth:`successor_box`; NaN is
+        ``-inf``."""
+        return _no_nan(value(self.successor_box(arc, origin)).amin(-1))
 
     def bang_bang_actions(self) -> Tensor:
         """``(6, 2)``: slowest and fastest speed × full left, straight, full right."""

@@ -131,7 +131,12 @@ def drive(s: Tensor, w0: Tensor, commands: Tensor, durations: Sequence[float], t
     ends = [0.0]
     for d in durations:
         ends.append(ends[-1] + float(d))
-    knots = sorted({round(x, 12) for x in [*ends, *map(float, times)] if x >= 0})
+    # times to 0.1 µs: a time given in float32 (0.1 → 0.10000000149) is the segment end it means
+    ends = [round(e, 7) for e in ends]
+    times = [round(float(t), 7) for t in times]
+    if any(not 0 < t <= ends[-1] for t in times):
+        raise ValueError(f"drive: output times {times} must lie in (0, {ends[-1]}] s, the commands' span")
+    knots = sorted({x for x in [*ends, *times] if x >= 0})
     grid: list[float] = [knots[0]]
     for a, b in zip(knots[:-1], knots[1:]):
         grid.extend(a + (b - a) * (i + 1) / substeps for i in range(substeps))
@@ -140,7 +145,7 @@ def drive(s: Tensor, w0: Tensor, commands: Tensor, durations: Sequence[float], t
     w, done = w0, torch.zeros_like(w0)
     for k, d in enumerate(durations):
         c = commands[..., k, :]
-        inside = (u > ends[k] - 1e-12) & (u <= ends[k + 1] + 1e-12)
+        inside = (u > ends[k] - 1e-9) & (u <= ends[k + 1] + 1e-9)
         local = (u[inside] - ends[k]).clamp(min=0.0)
         integral[..., inside, :] = done[..., None, :] + _velocity_integral(w, c, accel, local)
         done = done + _velocity_integral(w, c, accel, torch.tensor([float(d)], dtype=s.dtype, device=s.device))[..., 0, :]

@@ -26,7 +26,6 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from safelang.safety.filter import position_error
 from safelang.safety.imperfections import Imperfections, SimulatedBase, drive, next_period
 from solvers.dynamics import Unicycle3D, wrap_angle
 
@@ -249,15 +248,14 @@ class WitnessStats:
 def brake_witness(filter_, samples: int, band: float, generator: torch.Generator | None = None,
                   under: float = 0.0, speed: float | None = None) -> WitnessStats:
     """Sample the claim the sound level is derived for (:func:`~safelang.safety.filter.brake_level`): where the
-    true state at which the next command acts has ``V`` above the level for its executed velocity, the brake
-    passes (A) at the next tick.
+    prediction of the state at which the next command acts has ``V`` above the level for its executed velocity,
+    the brake passes (A) there.
 
-    States uniform on the filter's value grid, the executed velocity at ``speed`` [m/s] (default: the top speed)
-    with a uniform turn rate,
-    ``V`` in ``(level − under, level − under + band)`` [m] (``under > 0``: below the derived level, where the
-    claim may fail); the next tick's prediction ``E(D)`` off toward the failure set (down the margin's
-    gradient) at heading offsets ``0, ±q``, the measured pose where the delay drove from; the brake is the
-    filter's fallback command."""
+    Predicted states uniform on the filter's value grid, the executed velocity at ``speed`` [m/s] (default: the
+    top speed) with a uniform turn rate, ``V`` in ``(level − under, level − under + band)`` [m] (``under > 0``:
+    below the derived level, where the claim may fail); the measured pose where the delay drove from, the brake
+    the filter's fallback command. (That test (B) holds every place the prediction can land is
+    :meth:`~safelang.safety.filter.HoldCheck.successor_box`'s claim, tested on its own.)"""
     backend, check, dyn, imp = filter_.backend, filter_.check, filter_.dynamics, filter_.imperfections
     grid = backend.grid
     lo, hi = torch.tensor(grid.lo, dtype=torch.float32), torch.tensor(grid.hi, dtype=torch.float32)
@@ -268,28 +266,15 @@ def brake_witness(filter_, samples: int, band: float, generator: torch.Generator
         level = torch.maximum(level, check.level_at(w))
     v = backend.value(s) - level + under
     keep = (v > 0) & (v < band)
-    s, w = s[keep], w[keep]
-    n = len(s)
-    e_delay = position_error(dyn, imp, imp.delay_s, dyn.v_max * imp.delay_s, check.dt, check.substeps)
-    grad = backend.gradient(s)[:, :2]
-    toward = -grad / grad.norm(dim=-1, keepdim=True).clamp(min=1e-9)
+    predicted, w = s[keep], w[keep]
+    n = len(predicted)
     brake = filter_.fallback().expand(n, 1, 2)
-    travel = imp.delay_s * w[:, 0:1]        # what the measured pose is behind the prediction
-    hold_fail = tail_fail = torch.zeros(n, dtype=torch.bool)
-    worst = math.inf
-    for q in sorted({-imp.heading_error_rad, 0.0, imp.heading_error_rad}):
-        predicted = s.clone()
-        predicted[:, :2] += e_delay * toward
-        predicted[:, 2] += q
-        origin = predicted.clone()          # the measured pose the delay drove from
-        origin[:, :2] -= travel * torch.stack([torch.cos(predicted[:, 2]), torch.sin(predicted[:, 2])], -1)
-        hold = check.contact(backend.margin, check.arc(predicted, brake, w), origin)[:, 0]
-        contact, _ = filter_.certify(predicted, brake, w, origin)
-        hold_fail = hold_fail | (hold <= filter_.threshold)
-        tail_fail = tail_fail | (contact[:, 0] <= filter_.threshold)
-        if n:
-            worst = min(worst, float((contact[:, 0] - filter_.threshold).min()))
-    return WitnessStats(n, int(hold_fail.sum()), int(tail_fail.sum()), worst)
+    origin = predicted.clone()          # the measured pose the delay drove from
+    origin[:, :2] -= imp.delay_s * w[:, 0:1] * torch.stack([torch.cos(predicted[:, 2]), torch.sin(predicted[:, 2])], -1)
+    hold = check.contact(backend.margin, check.arc(predicted, brake, w), origin)[:, 0]
+    contact, _ = filter_.certify(predicted, brake, w, origin)
+    worst = float((contact[:, 0] - filter_.threshold).min()) if n else math.inf
+    return WitnessStats(n, int((hold <= filter_.threshold).sum()), int((contact[:, 0] <= filter_.threshold).sum()), worst)
 
 
 def _known(kind: str, options: Sequence[str], what: str) -> None:
