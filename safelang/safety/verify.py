@@ -14,7 +14,10 @@ filter's action has acted — the delay and the hold — from the true state and
 
 On an imperfect base (:class:`~safelang.safety.imperfections.Imperfections`, ``world``) the robots' commands act
 after the delay through the ramp (:class:`~safelang.safety.imperfections.SimulatedBase`), and the filter is
-handed the worst pose the bound allows: shifted away from the nearest footprint and turned away from it.
+handed a pose off by the whole bound: for half the robots of each case (even rows) a bias, shifted away from the
+nearest footprint and turned away from it (the filter lets the robot closer than it is); for the other half
+that on even ticks and the opposite on odd ones (the prediction jumps by twice the bound between ticks: what
+test (B)'s box must hold).
 """
 from __future__ import annotations
 
@@ -116,15 +119,19 @@ class Adversary:
         q = nearest_point(pose[:, :2].numpy(), self.footprints)
         return torch.as_tensor(np.arctan2(q[:, 1] - pose[:, 1].numpy(), q[:, 0] - pose[:, 0].numpy()))
 
-    def measured(self, pose: Tensor) -> Tensor:
-        """The pose the filter is handed: the true one off by the world's pose error bound, in the worst
-        direction — away from the nearest footprint, and turned away from it."""
+    def measured(self, pose: Tensor, step: int = 0) -> Tensor:
+        """The pose the filter is handed at tick ``step``: the true one off by the world's pose error bound —
+        away from the nearest footprint and turned away from it, on odd rows toward it on odd ticks (module
+        docstring)."""
         p, q = self.world.pose_error_m, self.world.heading_error_rad
         if p == 0 and q == 0:
             return pose
         bearing = self._bearing(pose)
-        away = torch.stack([-torch.cos(bearing), -torch.sin(bearing)], -1)
-        turn = -q * torch.sign(wrap_angle(bearing - pose[:, 2]))
+        sign = torch.ones(len(pose), dtype=pose.dtype)
+        if step % 2:
+            sign[1::2] = -1.0
+        away = -sign[:, None] * torch.stack([torch.cos(bearing), torch.sin(bearing)], -1)
+        turn = -sign * q * torch.sign(wrap_angle(bearing - pose[:, 2]))
         return torch.cat([pose[:, :2] + p * away, wrap_angle(pose[:, 2:] + turn[:, None])], -1)
 
     def _toward(self, pose: Tensor) -> Tensor:
@@ -210,7 +217,7 @@ class Adversary:
             for kind in nominals:
                 rows = torch.cat([(group == c).nonzero()[:, 0] for c, case in enumerate(cases) if case[0] == kind])
                 a_nom[rows] = self.nominal(kind, pose[rows], step)
-            decision = self.filter(self.measured(pose).float(), a_nom.float())
+            decision = self.filter(self.measured(pose, step).float(), a_nom.float())
             action = torch.maximum(torch.minimum(decision.action.double(), hi), lo)
             active += decision.active.numpy().astype(float)
             d = torch.zeros(len(pose), 2, dtype=torch.float64)
