@@ -1,9 +1,9 @@
 """Does the derived level's witness hold? The sound level (``brake_level``) is derived so that, wherever the
-true state at which the next command starts to act has ``V`` above the level for its executed velocity, the brake
-(the fallback command) passes test (A) at the next tick — its hold and its brake tail. This samples such states on
-a config's true F* value — the executed velocity at each ``--speeds`` with any turn rate, ``V`` within ``--band``
-above that velocity's level — puts the next tick's prediction ``E(D)`` off toward the failure set (down the
-margin's gradient) at each heading offset ``±q``, and counts the states whose brake fails (A): on its hold alone,
+next tick's prediction of the state at which its command starts to act has ``V`` above the level for its executed
+velocity, the brake (the fallback command) passes test (A) there — its hold and its brake tail (test (B) holds
+every place that prediction can land: ``HoldCheck.successor_box``, tested on its own). This samples such
+predictions on a config's true F* value — the executed velocity at each ``--speeds`` with any turn rate, ``V``
+within ``--band`` above that velocity's level — and counts the states whose brake fails (A): on its hold alone,
 and with its brake tail.
 
     python benchmarks/level_witness.py [--configs hardware,sim_home_gym,sim_hallway] [--speeds 0,0.25,0.5]

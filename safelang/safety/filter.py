@@ -507,7 +507,13 @@ class SafetyFilter:
         level = self.successor_level(velocity, cand)
         rank = successor - level             # (B)'s slack: a faster successor must stay further above the level
         if self.check.tail_periods and velocity is not None:      # a ramped base: where each command leads
-            rank = torch.minimum(rank, self.check.committed(self.backend.value, arc, cand, velocity) - level)
+            committed = self.check.committed(self.backend.value, arc, cand, velocity)
+            rank = torch.minimum(rank, committed - level)
+            # where no command passes (B), the level by speed would rank standing still first — and a robot
+            # turning in place while the disturbance pushes it loses 1 cm a period: rank by where each command
+            # leads instead (any that passes (A) is contact-free, tail included)
+            recover = ~(passes & (successor > level)).any(-1, keepdim=True)
+            rank = torch.where(recover, committed, rank)
         score = torch.where(passes, rank, torch.tensor(float("-inf")))
         # no action passes (A) on the rim of F̂ (closer than the contact threshold, not in it): the best
         # worst-case successor value; where that is not finite, the best contact bound; else the fallback
