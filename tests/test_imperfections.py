@@ -190,6 +190,40 @@ def test_test_b_box_holds_every_place_the_next_prediction_can_land():
     assert bool((off > half - p).any())
 
 
+@pytest.fixture(scope="module")
+def kobuki_room():
+    """The tests' walled room's value for the Kobuki (``base=kobuki``: v in [0, 0.5] m/s) and its filter."""
+    from safelang import experiments as ex
+    from safelang.maps import MapSpec, rasterize
+    from safelang.sim.scenes import Box
+    from solvers.grid import signed_distance
+
+    cfg = compose("config=sim_hallway", "base=kobuki", "brt.theta_cells=16", "output.tensorboard=false")
+    spec = MapSpec.covering((0.0, 0.0), (4.0, 3.0), 0.1)
+    backend = ex.make_backend(cfg, spec)
+    walls = [Box("w", (2.0, 0.05), (4.0, 0.1), 1.0), Box("e", (2.0, 2.95), (4.0, 0.1), 1.0),
+             Box("s", (0.05, 1.5), (0.1, 3.0), 1.0), Box("n", (3.95, 1.5), (0.1, 3.0), 1.0)]
+    backend.update(signed_distance(rasterize(walls, spec), backend.grid, robot_radius=0.18))
+    return cfg, backend
+
+
+def test_where_no_command_passes_b_a_ramped_base_leaves_at_full_speed(kobuki_room):
+    """0.45 m from the west wall's centre line, facing east, at rest: V (0.17 m) is below the floor (0.19 m) and
+    no command's successor box clears it. Ranked by the level by speed the filter crawled away at the slowest
+    forward speed (a faster successor needs a higher level) — and a crawling robot loses the race against the
+    push; ranked by where each command leads, it leaves at full speed, and turning toward the room."""
+    from safelang import experiments as ex
+
+    cfg, backend = kobuki_room
+    for heading, turn in ((0.0, 0.0), (0.5, -1.0)):
+        filt = ex.make_filter(cfg, backend)
+        state = torch.tensor([[0.45, 1.5, heading]])
+        assert float(backend.value(state)) < filt.level
+        decision = filt(state, torch.tensor([[0.0, 1.0]]))
+        assert bool(decision.active)
+        assert decision.action[0].tolist() == pytest.approx([0.5, turn], abs=1e-6)
+
+
 def _rollouts(backend, walls, filter_imperfections, world, starts, level):
     """Entries into the walls over the adversaries that hurt a base most, with a filter built for
     ``filter_imperfections`` in a world with ``world``."""
