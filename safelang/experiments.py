@@ -383,7 +383,7 @@ def filter_level(cfg) -> float:
     The floor above the level at rest is measured, not derived (docs/design.md, "Imperfect robots": the value is
     the ideal robot's, and keeping it above the level is not proved): on a floor near the minimum a Kobuki at
     rest by a wall is pushed in while its ramp turns it (0.12 m: 5-103 of 2 560 adversarial rollouts per
-    config and backend; 0.15 m: 1 of 20 480; 0.19 m, this rule: none)."""
+    config and backend; 0.15 m: 1 of 20 480; 0.19 m, this rule: none, with the recovery ranking)."""
     level = cfg["filter"]["level"]
     if level == "auto":
         check = hold_check(cfg)
