@@ -348,7 +348,7 @@ def _device(cfg) -> None:
 
 def _level(key: str, value) -> None:
     if not _is_number(value) or not value > 0:
-        raise ConfigError(f"{key}={value!r}: must be a number > 0 [m] or auto (the sound level at half the top speed + 2 cm)")
+        raise ConfigError(f"{key}={value!r}: must be a number > 0 [m] or auto (the sound minimum + 2 cm, up to the cm)")
 
 
 def _brt(cfg) -> None:

@@ -29,7 +29,7 @@ from safelang.perception.language import LanguageConstraints, shared_encoder
 from safelang.perception.predictor import ConstraintPredictor
 from safelang.safety.backends import GridBackend, NeuralBackend, ValueBackend
 from safelang.safety.backends.cache import ValueCache
-from safelang.safety.filter import HoldCheck, SafetyFilter, brake_level, discretisation_error
+from safelang.safety.filter import HoldCheck, SafetyFilter, discretisation_error
 from safelang.safety.imperfections import Imperfections
 from safelang.sim.robot import ROBOT_RADIUS
 from solvers.costs import PlanContext, build_cost, cost_map
@@ -370,26 +370,22 @@ def filter_minimum_level(cfg) -> float:
     return hold_check(cfg).minimum_level
 
 
-AUTO_LEVEL_MARGIN = 0.02     # m above the sound level that ``filter.level: auto`` keeps (rounded up to the cm)
-AUTO_LEVEL_SPEED = 0.5       # of the top speed: the speed whose sound level ``filter.level: auto`` starts from
+AUTO_LEVEL_MARGIN = 0.02     # m above the sound minimum that ``filter.level: auto`` keeps (rounded up to the cm)
 
 
 def filter_level(cfg) -> float:
-    """``filter.level`` [m]; ``auto``: the sound level at :data:`AUTO_LEVEL_SPEED` of the top speed (the minimum,
-    at rest, for a base without acceleration limits) plus :data:`AUTO_LEVEL_MARGIN`, up to the next cm.
+    """``filter.level`` [m]; ``auto``: the sound minimum (the level at rest, :func:`filter_minimum_level`) plus
+    :data:`AUTO_LEVEL_MARGIN`, up to the next cm — one rule for the ideal robot and a real base.
 
     ``filter.level`` is the floor of test (B) and the level the value's correction and the planner route with;
     a ramped base is held to more when it moves fast (:meth:`~safelang.safety.filter.HoldCheck.successor_level`).
-    The floor above the level at rest is measured, not derived (docs/design.md, "Imperfect robots": the value is
-    the ideal robot's, and keeping it above the level is not proved): on a floor near the minimum a Kobuki at
-    rest by a wall is pushed in while its ramp turns it (0.12 m: 5-103 of 2 560 adversarial rollouts per
-    config and backend; 0.15 m: 1 of 20 480; 0.19 m, this rule: none, with the recovery ranking)."""
+    That the floor's 2 cm above the minimum keep a ramped base's value above it is measured, not derived
+    (docs/design.md, "Imperfect robots": the value is the ideal robot's): 0 entries into F* in the 20 480
+    adversarial rollouts of ``benchmarks/safety.py``'s ``all`` world on the Kobuki's 0.12 m (10 cm map) and
+    0.09 m (5 cm map), with the recovery ranking (before it, 5-103 of 2 560 per config and backend on 0.12 m)."""
     level = cfg["filter"]["level"]
     if level == "auto":
-        check = hold_check(cfg)
-        speed = AUTO_LEVEL_SPEED * max(abs(check.dynamics.v_min), abs(check.dynamics.v_max))
-        cruise = brake_level(check.dynamics, check.dt, check.substeps, margin_error(cfg), check.imperfections, speed)
-        return math.ceil(round((cruise + AUTO_LEVEL_MARGIN) * 100, 6)) / 100
+        return math.ceil(round((filter_minimum_level(cfg) + AUTO_LEVEL_MARGIN) * 100, 6)) / 100
     return float(level)
 
 

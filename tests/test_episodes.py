@@ -40,10 +40,11 @@ def test_box_regions_in_the_loop_cover_the_rug(tmp_path):
 
 
 def test_the_hardware_config_runs_with_its_camera_speeds_and_level(tmp_path):
+    """On the tests' 10 cm map (the config's own is 5 cm: 0.069 m at rest, level 0.09 m)."""
     results = run(compose("config=hardware", "sim.max_time=3"), tmp_path)
     assert results["complete"] and not results["collided"]
     level = results["filter_level"]
-    assert level["level_m"] == 0.19 and level["minimum_m"] == pytest.approx(0.0915, abs=1e-3) and results["steps"] == 30
+    assert level["level_m"] == 0.12 and level["minimum_m"] == pytest.approx(0.0915, abs=1e-3) and results["steps"] == 30
     assert level["at_top_speed_m"] == pytest.approx(0.335, abs=1e-3)
     assert level["base"] == {"delay_s": 0.1, "pose_error_m": 0.02, "heading_error_rad": 0.03, "accel_limits": [1.0, 3.0]}
 

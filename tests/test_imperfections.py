@@ -123,9 +123,11 @@ def test_the_kobuki_base_derives_its_level_and_rejects_one_below_it():
     cfg = compose("config=hardware")
     validate(cfg)
     assert cfg["robot"]["delay_s"] == 0.1 and cfg["robot"]["accel_limits"] == [1.0, 3.0]
-    with pytest.raises(ConfigError, match=r"filter.level=0.08: below the sound minimum 0.09\d m .*delay"):
-        validate(compose("config=hardware", "filter.level=0.08"))
-    assert compose("config=hardware", "base=ideal")["robot"]["delay_s"] == 0.0
+    with pytest.raises(ConfigError, match=r"filter.level=0.06: below the sound minimum 0.069 m .*delay"):
+        validate(compose("config=hardware", "filter.level=0.06"))
+    assert cfg["map"]["resolution"] == 0.05 and compose("config=sim_hallway", "base=kobuki")["map"]["resolution"] == 0.05
+    ideal = compose("config=hardware", "base=ideal")
+    assert ideal["robot"]["delay_s"] == 0.0 and ideal["map"]["resolution"] == 0.1
     assert compose("config=sim_hallway", "base=kobuki")["robot"]["v_max"] == 0.5
 
 
@@ -192,13 +194,15 @@ def test_test_b_box_holds_every_place_the_next_prediction_can_land():
 
 @pytest.fixture(scope="module")
 def kobuki_room():
-    """The tests' walled room's value for the Kobuki (``base=kobuki``: v in [0, 0.5] m/s) and its filter."""
+    """The tests' walled room's value for the Kobuki (``base=kobuki``: v in [0, 0.5] m/s) on 10 cm cells, its
+    filter on a 0.19 m floor."""
     from safelang import experiments as ex
     from safelang.maps import MapSpec, rasterize
     from safelang.sim.scenes import Box
     from solvers.grid import signed_distance
 
-    cfg = compose("config=sim_hallway", "base=kobuki", "brt.theta_cells=16", "output.tensorboard=false")
+    cfg = compose("config=sim_hallway", "base=kobuki", "brt.theta_cells=16", "output.tensorboard=false",
+                  "map.resolution=0.1", "filter.level=0.19")
     spec = MapSpec.covering((0.0, 0.0), (4.0, 3.0), 0.1)
     backend = ex.make_backend(cfg, spec)
     walls = [Box("w", (2.0, 0.05), (4.0, 0.1), 1.0), Box("e", (2.0, 2.95), (4.0, 0.1), 1.0),
@@ -222,6 +226,43 @@ def test_where_no_command_passes_b_a_ramped_base_leaves_at_full_speed(kobuki_roo
         decision = filt(state, torch.tensor([[0.0, 1.0]]))
         assert bool(decision.active)
         assert decision.action[0].tolist() == pytest.approx([0.5, turn], abs=1e-6)
+
+
+def test_the_brake_tail_may_turn_away_and_what_it_certifies_is_contact_free(kobuki_room):
+    """At full speed along the south wall, 12 cm clear of it: braking straight, the push (its box over the
+    hold and the tail) carries the robot's disc to the wall's contact threshold, so a filter
+    whose tail only brakes straight rejects turning away at speed — and a robot that crawls loses the race
+    against the push. The slowest speed turning fully left is a brake too: with it the turn-away passes (A).
+    What that certifies holds: the command and that brake, driven finely through their ramp under every
+    constant disturbance of the box, keep the disc off the exact wall."""
+    from safelang.sim.scenes import Box
+    from safelang.safety.verify import clearance
+
+    cfg, backend = kobuki_room
+    filt = SafetyFilter(backend, backend.dynamics, level=0.19, dt=0.1, margin_error=0.0364,
+                        imperfections=Imperfections(accel_limits=(1.0, 3.0)))
+    check = filt.check
+    state, velocity = torch.tensor([[2.0, 0.4, 0.0]]), torch.tensor([[0.5, 0.0]])
+    away = torch.tensor([[[0.5, 1.0]]])
+    arc = check.arc(state, away, velocity)
+    assert float(check.contact(backend.margin, arc, state)) > filt.threshold
+    straight = check.brake_tail(backend.margin, arc, away, velocity, state, check.brakes()[:1])
+    turning = check.brake_tail(backend.margin, arc, away, velocity, state)
+    assert float(straight) <= filt.threshold < float(turning)
+    contact, _ = filt.certify(state, away, velocity, state)
+    assert float(contact) > filt.threshold
+
+    left = check.brakes()[2]
+    assert left.tolist() == [0.0, 1.0]
+    span = 0.1 * (1 + check.tail_periods)
+    times = [span * (j + 1) / 400 for j in range(400)]
+    path, _ = drive(state.double(), velocity.double(), torch.stack([away[0, 0], left]).double()[None],
+                    [0.1, 0.1 * check.tail_periods], times, torch.tensor([1.0, 3.0], **F64), substeps=4)
+    t = torch.tensor(times, **F64)[:, None]
+    south = [Box("w", (2.0, 0.05), (4.0, 0.1), 1.0)]
+    for d in [(sx * 0.1, sy * 0.1) for sx in (-1, 1) for sy in (-1, 1)]:
+        pushed = path[0, :, :2] + t * torch.tensor(d, **F64)
+        assert clearance(pushed.numpy(), south, 0.18).min() > 0
 
 
 def _rollouts(backend, walls, filter_imperfections, world, starts, level):

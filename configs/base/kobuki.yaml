@@ -11,6 +11,12 @@
 #     told, and the sound level (0.31 m) closes the hallway's 1.1 m passages.
 #   pose_error 0.02 m, 0.03 rad: a localiser a few centimetres off (AMCL/visual SLAM indoors).
 # The filter's sound level is derived from them (filter.level: auto, printed at start-up).
+# map.resolution 0.05: the imperfections cost the filter ~5 cm a side (the successor box: both ticks' pose
+#   errors; the level at rest 0.091 m instead of 0.055 m), and on a 10 cm raster the conservative rasterisation
+#   (up to a cell a side) and the margin's 3.6 cm discretisation error close the hallway's 0.75 m gap between
+#   the rug and the cabinet; on 5 cm cells the error is 1.4 cm, the level at rest 0.069 m (docs/design.md,
+#   "Imperfect robots"). A value update costs ~8x more (4x the nodes, half the time step).
+# sim.max_time 80: the simulated scenes' 40 s budget is for 1 m/s; the Kobuki drives at half that.
 robot:
   v_min: 0.0
   v_max: 0.5
@@ -19,3 +25,5 @@ robot:
   accel_limits: [1.0, 3.0]
   pose_error_m: 0.02
   heading_error_rad: 0.03
+map: {resolution: 0.05}
+sim: {max_time: 80.0}

@@ -37,8 +37,8 @@ language:
 filter:
   level: auto                # m: V must stay above this at every successor (a ramped base: at least the level its
                              # velocity there needs); >= the sound minimum printed at start-up (derived from dt,
-                             # speeds, disturbance and the base's imperfections); auto: the sound level at half the
-                             # top speed + 2 cm, up to the cm (0.10 for the simulated ideal robot, 0.19 the Kobuki)
+                             # speeds, disturbance, cells and the base's imperfections); auto: the sound minimum
+                             # + 2 cm, up to the cm (0.10 for the simulated ideal robot, 0.09 the Kobuki on 5 cm)
   mode: switch               # switch (the paper's law, sampled-data) | closest (smoother)
   substeps: 8                # samples of each held arc in the contact test
   candidates: 11             # lattice values per control dimension searched when the nominal is rejected

@@ -276,24 +276,44 @@ class HoldCheck:
         return _no_nan((samples - error).amin(-1))
 
     def brake_tail(self, margin, arc: Tensor, actions: Tensor, velocity: Tensor, origin: Tensor | None = None,
-                   fallback: Tensor | None = None) -> Tensor:
+                   brakes: Tensor | None = None) -> Tensor:
         """Test (A) continued past the hold on a base with acceleration limits ``(B, C)`` [m]: from each arc's
-        successor, the ``fallback`` command until the velocity has ramped to it; its smallest
-        ``g − E`` less the tail's sample-spacing threshold, plus :attr:`threshold` (compare with it)."""
+        successor, a brake — one of ``brakes`` ``(K, 2)`` (default :meth:`brakes`: the slowest speed, straight
+        or turning fully either way) — until the velocity has ramped to it; the best brake's smallest ``g − E``
+        less the tail's sample-spacing threshold, plus :attr:`threshold` (compare with it).
+
+        The turning brakes let a robot being pushed toward an obstacle it runs beside be certified turning away
+        (braking straight, the push would carry it in); a brake whose ramp outlasts the tail does not count.
+        The fallback alone is what the level is derived for (:func:`brake_level`), so the best of the three
+        passes wherever it does."""
         accel = self.imperfections.accel(arc)
         w_end = velocity_after(velocity[:, None, :].to(arc), actions.to(arc), accel, self.dt)     # (B, C, 2)
-        brake = fallback.to(arc).expand(*actions.shape[:-1], 1, 2)
-        tail = drive(arc[..., -1, :], w_end, brake, [self.dt * self.tail_periods], self._tail_times, accel)[0]
+        brakes = (self.brakes() if brakes is None else brakes).to(arc)                         # (K, 2)
+        k = len(brakes)
+        start = arc[..., -1, None, :].expand(*actions.shape[:-1], k, 3)
+        w0 = w_end[..., None, :].expand(*actions.shape[:-1], k, 2)
+        tail = drive(start, w0, brakes.expand(*actions.shape[:-1], k, 2)[..., None, :], [self.dt * self.tail_periods],
+                     self._tail_times, accel)[0]                                                # (B, C, K, T, 3)
         e = self._tail_reach.to(arc)
         if self._heading and origin is not None:
-            e = e + self._heading * torch.linalg.vector_norm(tail[..., :2] - origin[:, None, None, :2].to(arc), dim=-1)
-        # the tail lasts until the ramp from w_end reaches the brake (tail_samples); later samples do not count
+            e = e + self._heading * torch.linalg.vector_norm(tail[..., :2] - origin[:, None, None, None, :2].to(arc),
+                                                             dim=-1)
+        # a tail lasts until the ramp from w_end reaches its brake (tail_samples); later samples do not count
         h = self.dt / TAIL_SAMPLES
-        ramp = ((w_end - brake[..., 0, :]).abs() / accel).amax(-1)                               # (B, C) s
+        ramp = ((w0 - brakes).abs() / accel).amax(-1)                                           # (B, C, K) s
         used = torch.ceil(ramp / h - 1e-9).clamp(min=0)
         late = torch.arange(1, len(self._tail_times) + 1, device=arc.device) > used[..., None]
-        bound = torch.where(late, torch.tensor(float("inf"), dtype=arc.dtype, device=arc.device), margin(tail) - e)
-        return _no_nan(bound.amin(-1)) - self._tail_threshold + self.threshold
+        inf = torch.tensor(float("inf"), dtype=arc.dtype, device=arc.device)
+        bound = _no_nan(torch.where(late, inf, margin(tail) - e).amin(-1))                     # (B, C, K)
+        bound = torch.where(used > len(self._tail_times), -inf, bound)        # its ramp outlasts the tail
+        return bound.amax(-1) - self._tail_threshold + self.threshold
+
+    def brakes(self) -> Tensor:
+        """``(3, 2)``: the brake tail's commands — the fallback (the admissible command nearest zero: the
+        slowest speed, straight), then the same speed turning fully right and left."""
+        lo, hi = self.dynamics.control_lo.float(), self.dynamics.control_hi.float()
+        stop = torch.maximum(torch.minimum(torch.zeros_like(lo), hi), lo)
+        return torch.stack([stop, torch.stack([stop[0], lo[1]]), torch.stack([stop[0], hi[1]])])
 
     @property
     def ramped(self) -> bool:
@@ -418,8 +438,7 @@ class SafetyFilter:
     def fallback(self) -> Tensor:
         """The most conservative action when nothing is known: the admissible action nearest zero (the
         slowest speed, forward or reverse, and no turn)."""
-        lo, hi = self.dynamics.control_lo.float(), self.dynamics.control_hi.float()
-        return torch.maximum(torch.minimum(torch.zeros_like(lo), hi), lo)
+        return self.check.brakes()[0]
 
     def certify(self, s: Tensor, actions: Tensor, velocity: Tensor | None = None,
                 origin: Tensor | None = None) -> tuple[Tensor, Tensor]:
@@ -434,8 +453,7 @@ class SafetyFilter:
         arc = self.check.arc(s, actions, velocity)
         contact = self.check.contact(self.backend.margin, arc, origin)
         if self.check.tail_periods and velocity is not None:
-            contact = torch.minimum(contact, self.check.brake_tail(self.backend.margin, arc, actions, velocity, origin,
-                                                                   self.fallback()))
+            contact = torch.minimum(contact, self.check.brake_tail(self.backend.margin, arc, actions, velocity, origin))
         return contact, self.check.successor(self.backend.value, arc, origin), arc
 
     def successor_level(self, velocity: Tensor | None, actions: Tensor) -> Tensor:

@@ -278,10 +278,13 @@ def brake_witness(filter_, samples: int, band: float, generator: torch.Generator
     brake = filter_.fallback().expand(n, 1, 2)
     origin = predicted.clone()          # the measured pose the delay drove from
     origin[:, :2] -= imp.delay_s * w[:, 0:1] * torch.stack([torch.cos(predicted[:, 2]), torch.sin(predicted[:, 2])], -1)
-    hold = check.contact(backend.margin, check.arc(predicted, brake, w), origin)[:, 0]
-    contact, _ = filter_.certify(predicted, brake, w, origin)
-    worst = float((contact[:, 0] - filter_.threshold).min()) if n else math.inf
-    return WitnessStats(n, int((hold <= filter_.threshold).sum()), int((contact[:, 0] <= filter_.threshold).sum()), worst)
+    arc = check.arc(predicted, brake, w)
+    hold = check.contact(backend.margin, arc, origin)[:, 0]
+    contact = hold          # the brake the level is derived for: straight, its own tail (not the turning ones)
+    if check.tail_periods:
+        contact = torch.minimum(hold, check.brake_tail(backend.margin, arc, brake, w, origin, check.brakes()[:1])[:, 0])
+    worst = float((contact - filter_.threshold).min()) if n else math.inf
+    return WitnessStats(n, int((hold <= filter_.threshold).sum()), int((contact <= filter_.threshold).sum()), worst)
 
 
 def _known(kind: str, options: Sequence[str], what: str) -> None:
