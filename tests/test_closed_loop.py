@@ -224,9 +224,9 @@ def test_the_planner_does_not_enter_a_passage_it_cannot_turn_round_in(tmp_path):
     """The lab with the value 3.5 s late: the robot meets the tape's tube beside a passage the filter certifies
     only for east/west headings. A position-only cost-to-go drove it in facing north-west, where it could only
     turn west and drove 1.5 m back before it could turn round (48 s to the goal); the (x, y, θ) cost-to-go
-    prices that (23 s on the 0.24 m floor of 2026-12-18, 37 s on today's 0.19 m, where the Kobuki slows near the
-    tape). At the config's own settings: with the tests' lighter ones the robot happens to go round the other
-    way."""
+    prices that (23 s on the 0.24 m floor of 2026-12-18, 37 s on the 0.19 m floor of 2026-12-19, where the Kobuki
+    slowed near the tape; the config now runs the Kobuki on 5 cm cells with a 0.09 m floor). At the config's own
+    settings: with the tests' lighter ones the robot happens to go round the other way."""
     results = run(compose_config("config=hardware", "latency.brt=3.5", "output.tensorboard=false",
                                  "output.progress=false"), tmp_path)
     assert results["reached_goal"] and results["abides"] and results["time_to_goal_s"] < 44

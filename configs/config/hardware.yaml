@@ -6,7 +6,7 @@ defaults:
   - /base/kobuki               # the LoCoBot's real base: delay, acceleration limits, pose error (base=ideal: none)
 scene: lab_caution_tape
 robot: {v_min: 0.0, v_max: 0.5, w_max: 1.0, d_max: 0.1, radius: null}   # radius [m], null: the robot description's base (locobot.xml)
-sim: {camera: d435, max_time: 60.0}
+sim: {camera: d435}          # sim.max_time: the base's 80 s (the Kobuki drives at 0.5 m/s)
 latency: {clock: fixed, detector: 0.5, brt: 3.0}
 filter: {mode: switch}
 commands: [{t: 0.0, text: "Avoid the area surrounded by caution tape"}]
