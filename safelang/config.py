@@ -125,6 +125,8 @@ SCHEMA: dict[str, Rule] = {
     "robot.radius": positive(optional=True),
     "robot.delay_s": number(0, hi=1.0, required=False), "robot.pose_error_m": number(0, hi=0.5, required=False),
     "robot.heading_error_rad": number(0, hi=0.5, required=False),
+    "robot.pose_jitter_m": number(0, hi=1.0, optional=True, required=False),
+    "robot.heading_jitter_rad": number(0, hi=1.0, optional=True, required=False),
     "robot.accel_limits": Rule("pair", 0, strict=True, optional=True, required=False),
     "sim.dt": positive(), "sim.max_time": positive(), "sim.goal_tolerance": number(0), "sim.tilt": number(),
     "sim.stop_on_collision": FLAG, "sim.disturbance": choice(ex.SIM_DISTURBANCES),

@@ -148,27 +148,40 @@ def test_the_derived_level_lets_the_brake_pass_from_every_state_above_it(walled_
     assert below.tail_fails > 0
 
 
-def test_test_b_box_holds_every_place_the_next_prediction_can_land():
+@pytest.mark.parametrize("jitter", [None, (0.02, 0.03)], ids=["fresh-noise", "jitter"])
+def test_test_b_box_holds_every_place_the_next_prediction_can_land(jitter):
     """(B) takes V over a box about this tick's predicted successor; the level's claim starts from the next
     tick's prediction. Driven exactly (a fine ramp) from true states under the extreme disturbance, measured
-    off by the pose bounds at both ticks, the next prediction lands inside the box, its heading within ±2q —
-    and a box that counts one tick's pose error only is too small."""
+    off by the pose bounds at both ticks — fresh noise each tick, or a bias plus noise whose step between the
+    ticks stays within the jitter bounds — the next prediction lands inside the box, its heading within the
+    heading error's step; and a box that counts half that step less is too small."""
     from safelang.safety.filter import HoldCheck
     from solvers.dynamics import wrap_angle
 
-    dyn, dt, base = Unicycle3D(0.0, 0.5, 1.0, 0.1), 0.1, Imperfections(0.1, 0.02, 0.03, (1.0, 3.0))
+    dyn, dt = Unicycle3D(0.0, 0.5, 1.0, 0.1), 0.1
+    base = Imperfections(0.1, 0.02, 0.03, (1.0, 3.0), *(jitter or (None, None)))
     check = HoldCheck(dyn, dt, 8, 0.0364, base)
     g = torch.Generator().manual_seed(0)
     n, p, q = 2000, base.pose_error_m, base.heading_error_rad
+    step, turn = base.pose_step, base.heading_step
     lo, hi = torch.tensor([0.0, -1.0], **F64), torch.tensor([0.5, 1.0], **F64)
 
     def commands(*shape):
         return lo + (hi - lo) * torch.rand(*shape, 2, generator=g, **F64)
 
+    def at(radius, angle, heading):                   # (n, 3) errors at the extremes of their bounds
+        return torch.stack([radius * torch.cos(angle), radius * torch.sin(angle), heading], -1)
+
+    def sign():
+        return torch.sign(torch.rand(n, generator=g, **F64) - 0.5)
+
+    def angle():
+        return 2 * math.pi * torch.rand(n, generator=g, **F64)
+
+    bias = at(p - step / 2, angle(), (q - turn / 2) * sign())           # 0 for fresh noise
+
     def measured(true):
-        angle = 2 * math.pi * torch.rand(len(true), generator=g, **F64)
-        turn = q * torch.sign(torch.rand(len(true), generator=g, **F64) - 0.5)
-        return torch.stack([true[:, 0] + p * torch.cos(angle), true[:, 1] + p * torch.sin(angle), true[:, 2] + turn], -1)
+        return true + bias + at(step / 2 * torch.ones(n, **F64), angle(), turn / 2 * sign())
 
     true0 = torch.cat([4 * torch.rand(n, 2, generator=g, **F64), math.pi * (2 * torch.rand(n, 1, generator=g, **F64) - 1)], -1)
     w0, pending, action = commands(n), commands(n, 1), commands(n)
@@ -187,9 +200,26 @@ def test_test_b_box_holds_every_place_the_next_prediction_can_land():
     half = (box[..., :2] - centre[:, None, :2]).abs().amax(1)                 # (n, 2)
     off = (nxt[:, :2] - centre[:, :2]).abs()
     assert bool((off <= half + 1e-6).all())
-    assert float(wrap_angle(nxt[:, 2] - centre[:, 2]).abs().max()) <= 2 * q + 1e-6
-    assert float((box[..., 2] - centre[:, None, 2]).abs().max()) == pytest.approx(2 * q)
-    assert bool((off > half - p).any())
+    assert float(wrap_angle(nxt[:, 2] - centre[:, 2]).abs().max()) <= turn + 1e-6
+    assert float((box[..., 2] - centre[:, None, 2]).abs().max()) == pytest.approx(turn)
+    assert bool((off > half - step / 2).any())
+
+
+def test_a_jitter_bound_narrows_test_b_box_and_a_bad_one_is_rejected():
+    """The pose error's step between ticks is at most twice its bound; a jitter bound below that narrows (B)'s
+    box by the difference and leaves the level at rest alone (the brake's hold pays one pose error); a
+    negative one is a clear error."""
+    from safelang.safety.filter import minimum_level, prediction_spread
+
+    dyn = Unicycle3D(0.0, 0.5, 1.0, 0.1)
+    noise = Imperfections(0.1, 0.02, 0.03, (1.0, 3.0))
+    biased = Imperfections(0.1, 0.02, 0.03, (1.0, 3.0), 0.01, 0.03)
+    assert noise.pose_step == pytest.approx(0.04) and Imperfections(pose_error_m=0.02, pose_jitter_m=0.5).pose_step == 0.04
+    assert prediction_spread(dyn, noise, 0.1, 8) - prediction_spread(dyn, biased, 0.1, 8) == pytest.approx(0.03)
+    assert minimum_level(dyn, 0.1, 8, 0.0364, noise) == minimum_level(dyn, 0.1, 8, 0.0364, biased)
+    assert noise.scaled(2).pose_jitter_m is None and biased.scaled(2).pose_jitter_m == pytest.approx(0.02)
+    with pytest.raises(ValueError, match="pose_jitter_m"):
+        Imperfections(pose_error_m=0.02, pose_jitter_m=-0.01)
 
 
 @pytest.fixture(scope="module")

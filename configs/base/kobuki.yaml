@@ -10,6 +10,12 @@
 #     0.7 m/s and 3.1 rad/s). At the simulated 1 m/s a 1 m/s² base travels 0.095 m in a period whatever it is
 #     told, and the sound level (0.31 m) closes the hallway's 1.1 m passages.
 #   pose_error 0.02 m, 0.03 rad: a localiser a few centimetres off (AMCL/visual SLAM indoors).
+#   pose_jitter 0.02 m, 0.03 rad: how far that error moves from one 10 Hz pose to the next — half its range. A
+#     localiser's error is mostly a slowly varying bias: between two updates its estimate moves with the
+#     odometry, and a filter update corrects it by a centimetre or so. Fresh noise each tick (null) would make
+#     test (B)'s box pay two full errors (±5.3 cm a side instead of ±3.3) and close the hallway's gap below the
+#     rug (docs/design.md, "Imperfect robots"). Check it on your robot: the largest change of (localised −
+#     ground truth) between consecutive poses of a bag; a localiser that jumps (relocalisation) needs null.
 # The filter's sound level is derived from them (filter.level: auto, printed at start-up).
 # map.resolution 0.05: the imperfections cost the filter ~5 cm a side (the successor box: both ticks' pose
 #   errors; the level at rest 0.091 m instead of 0.055 m), and on a 10 cm raster the conservative rasterisation
@@ -25,5 +31,7 @@ robot:
   accel_limits: [1.0, 3.0]
   pose_error_m: 0.02
   heading_error_rad: 0.03
+  pose_jitter_m: 0.02
+  heading_jitter_rad: 0.03
 map: {resolution: 0.05}
 sim: {max_time: 80.0}

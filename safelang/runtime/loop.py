@@ -103,9 +103,11 @@ class Episode:
             imp = self.filter.imperfections
             if not imp.ideal:
                 log.info("filter: the base's imperfections are in the level and the tests: commands act %.2f s after "
-                         "they are issued, %s, the pose is off by up to %.3f m / %.3f rad%s",
+                         "they are issued, %s, the pose is off by up to %.3f m / %.3f rad, moving up to %.3f m / "
+                         "%.3f rad between ticks%s",
                          imp.delay_s, "at once" if imp.accel_limits is None else
                          "ramping at %g m/s², %g rad/s²" % imp.accel_limits, imp.pose_error_m, imp.heading_error_rad,
+                         imp.pose_step, imp.heading_step,
                          "" if not self.filter.check.ramped else
                          "; the level grows with the speed: %.3f m at %g m/s (brake tail up to %d periods)"
                          % (self.filter.check.fastest_level, self.filter.dynamics.v_max, self.filter.check.tail_periods))

@@ -96,21 +96,23 @@ def position_error(dynamics: Unicycle3D, imperfections: Imperfections, t: float,
 def prediction_spread(dynamics: Unicycle3D, imperfections: Imperfections, dt: float, substeps: int) -> float:
     """How far [m], beyond the disturbance's box over one period, the next tick's prediction of the state its
     command acts at can be from this tick's predicted successor (test (B) takes ``V`` over that box, widened
-    by this plus the heading error times this tick's chord, at headings ``±2q``).
+    by this plus the heading error times this tick's chord, at headings ``±`` the heading error's step between ticks).
 
     Both predictions drive the same commands, each from its own measured pose: each is off by its pose error
-    (the heading error turning its path about its start: ``q`` times the chord, at most ``v_max · D`` for the
-    next one) and its integration error. The true state moves by the disturbance's integral over
+    (the two differ by at most :attr:`~safelang.safety.imperfections.Imperfections.pose_step`: ``2p`` for fresh
+    noise, the jitter bound for a slowly varying error), the heading error turning its path about its start
+    (``q`` times the chord, at most ``v_max · D`` for the next one) and its integration error. The true state moves by the disturbance's integral over
     ``[t_k, t_{k+1} + D]``, the next prediction misses the part over its own delay ``[t_{k+1}, t_{k+1} + D]``,
     so their difference keeps only the period ``[t_k, t_{k+1}]`` — exactly (the disturbance does not touch the
-    heading). Headings: exact along both paths, so the two heading errors (``±q`` each) are all."""
+    heading). Headings: exact along both paths, so the two heading errors' difference
+    (:attr:`~safelang.safety.imperfections.Imperfections.heading_step`, ``2q`` for fresh noise) is all."""
     _, fast, _ = _speed_bounds(dynamics, dt)
     imp, delay = imperfections, imperfections.delay_s
 
     def integration(t: float) -> float:
         return imp.integration_error(t, fast, substeps * max(1, int(math.ceil(t / dt - 1e-9))))
 
-    return 2 * imp.pose_error_m + imp.heading_error_rad * fast * delay + integration(delay + dt) + integration(delay)
+    return imp.pose_step + imp.heading_error_rad * fast * delay + integration(delay + dt) + integration(delay)
 
 
 def brake_level(dynamics: Unicycle3D, dt: float, substeps: int, margin_error: float,
@@ -205,7 +207,8 @@ class HoldCheck:
         self._spread = prediction_spread(dynamics, imperfections, dt, substeps)
         self._signs = torch.tensor([[sx, sy, 0.0] for sx in (-1, 1) for sy in (-1, 1)])
         self.corners = self._signs * torch.tensor([hx, hy, 0.0])
-        self._corner_heading = [0.0] if self._heading == 0 else [-2 * self._heading, 0.0, 2 * self._heading]
+        turn = imperfections.heading_step
+        self._corner_heading = [0.0] if turn == 0 else [-turn, 0.0, turn]
         self._ramped = imperfections.accel_limits is not None
         # the brake tail (a base with acceleration limits): after the hold, the fallback command until the
         # velocity has ramped to it from anywhere, sampled TAIL_SAMPLES times a period
@@ -352,7 +355,8 @@ class HoldCheck:
         """Where the next tick's prediction of the state its command acts at can land ``(B, C, K, 3)``: the
         corners of the box about each held arc's successor — the disturbance over one period, widened by
         :func:`prediction_spread` and the heading error times the chord from the measured pose ``origin``
-        ``(B, 3)`` — each at headings ``0, ±2q`` (``K = 4``, or 12 with a heading error)."""
+        ``(B, 3)`` — each at headings ``0`` and ``±`` the heading error's step between ticks (``2q`` for fresh
+        noise; ``K = 4``, or 12 with a heading error)."""
         end = arc[..., -1, :]
         disc = self._spread + (0.0 if self._heading == 0 or origin is None else self._heading * torch.linalg.vector_norm(
             end[..., :2] - origin[:, None, :2].to(arc), dim=-1))

@@ -11,7 +11,9 @@ the commanded velocity, from the exact pose. A real base does not (docs/design.m
   toward the applied command at most this fast, per component (a velocity smoother / the motor controller):
   ``w(t) = c + (w0 − c) · max(0, 1 − t / T)``, ``T = |c − w0| / a``.
 * **pose error** ``pose_error_m``, ``heading_error_rad``: bounds on how far the measured pose is from the true
-  one (noise, bias or both: only the bound matters).
+  one; ``pose_jitter_m``, ``heading_jitter_rad``: bounds on how far that error moves from one control tick's
+  measurement to the next (``None``: up to twice the bound — fresh noise each tick; a localiser's error is
+  mostly a slowly varying bias, and the tick-to-tick part is what test (B)'s box pays twice).
 
 :func:`drive` integrates the unicycle through a sequence of commands under the ramp; headings are exact, the
 positions within :meth:`Imperfections.integration_error` of the continuous motion. 0 / ``None`` everywhere
@@ -38,12 +40,17 @@ class Imperfections:
     pose_error_m: float = 0.0
     heading_error_rad: float = 0.0
     accel_limits: tuple[float, float] | None = None
+    pose_jitter_m: float | None = None
+    heading_jitter_rad: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("delay_s", "pose_error_m", "heading_error_rad"):
+        for name in ("delay_s", "pose_error_m", "heading_error_rad", "pose_jitter_m", "heading_jitter_rad"):
             value = getattr(self, name)
+            if value is None and "jitter" in name:
+                continue
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise ValueError(f"robot.{name}={value!r}: must be a finite number >= 0")
+                raise ValueError(f"robot.{name}={value!r}: must be a finite number >= 0" +
+                                 (" or null" if "jitter" in name else ""))
         if self.accel_limits is not None:
             a = tuple(float(x) for x in self.accel_limits)
             if len(a) != 2 or not all(x > 0 for x in a):
@@ -54,18 +61,33 @@ class Imperfections:
     def of(cls, robot: Mapping) -> "Imperfections":
         """From a config's ``robot`` section (missing keys: ideal)."""
         accel = robot.get("accel_limits")
+        jitter = [None if robot.get(k) is None else float(robot[k]) for k in ("pose_jitter_m", "heading_jitter_rad")]
         return cls(float(robot.get("delay_s") or 0.0), float(robot.get("pose_error_m") or 0.0),
-                   float(robot.get("heading_error_rad") or 0.0), None if accel is None else tuple(accel))
+                   float(robot.get("heading_error_rad") or 0.0), None if accel is None else tuple(accel), *jitter)
 
     @property
     def ideal(self) -> bool:
-        return self == Imperfections()
+        return (self.delay_s, self.pose_error_m, self.heading_error_rad, self.accel_limits) == (0.0, 0.0, 0.0, None)
+
+    @property
+    def pose_step(self) -> float:
+        """How far [m] the position error can move between consecutive ticks' measurements: the jitter bound,
+        at most twice the error bound (two errors of opposite sign)."""
+        return 2 * self.pose_error_m if self.pose_jitter_m is None else min(2 * self.pose_error_m, self.pose_jitter_m)
+
+    @property
+    def heading_step(self) -> float:
+        """How far [rad] the heading error can move between consecutive ticks' measurements (:attr:`pose_step`)."""
+        q = self.heading_error_rad
+        return 2 * q if self.heading_jitter_rad is None else min(2 * q, self.heading_jitter_rad)
 
     def scaled(self, k: float) -> "Imperfections":
         """Every bound ``k`` times as bad (accelerations ``k`` times lower): the benchmark's 2× rows."""
         accel = None if self.accel_limits is None else tuple(a / k for a in self.accel_limits)
+        jitter = [None if j is None else j * k for j in (self.pose_jitter_m, self.heading_jitter_rad)]
         return replace(self, delay_s=self.delay_s * k, pose_error_m=self.pose_error_m * k,
-                       heading_error_rad=self.heading_error_rad * k, accel_limits=accel)
+                       heading_error_rad=self.heading_error_rad * k, accel_limits=accel, pose_jitter_m=jitter[0],
+                       heading_jitter_rad=jitter[1])
 
     def pipe(self, dt: float) -> tuple[int, float]:
         """``(m, first_s)``: how many issued commands are still to act at a control tick, and for how long the

@@ -16,8 +16,9 @@ On an imperfect base (:class:`~safelang.safety.imperfections.Imperfections`, ``w
 after the delay through the ramp (:class:`~safelang.safety.imperfections.SimulatedBase`), and the filter is
 handed a pose off by the whole bound: for half the robots of each case (even rows) a bias, shifted away from the
 nearest footprint and turned away from it (the filter lets the robot closer than it is); for the other half
-that on even ticks and the opposite on odd ones (the prediction jumps by twice the bound between ticks: what
-test (B)'s box must hold).
+that on even ticks and, on odd ones, moved toward the footprint by the whole step the world's error may take
+between ticks (its jitter bound; twice the bound, the opposite error, for fresh noise): what test (B)'s box
+must hold.
 """
 from __future__ import annotations
 
@@ -123,16 +124,21 @@ class Adversary:
         """The pose the filter is handed at tick ``step``: the true one off by the world's pose error bound —
         away from the nearest footprint and turned away from it, on odd rows toward it on odd ticks (module
         docstring)."""
-        p, q = self.world.pose_error_m, self.world.heading_error_rad
+        w = self.world
+        p, q = w.pose_error_m, w.heading_error_rad
         if p == 0 and q == 0:
             return pose
         bearing = self._bearing(pose)
         sign = torch.ones(len(pose), dtype=pose.dtype)
         if step % 2:
             sign[1::2] = -1.0
-        away = -sign[:, None] * torch.stack([torch.cos(bearing), torch.sin(bearing)], -1)
-        turn = -sign * q * torch.sign(wrap_angle(bearing - pose[:, 2]))
-        return torch.cat([pose[:, :2] + p * away, wrap_angle(pose[:, 2:] + turn[:, None])], -1)
+        # the alternating rows swing by the whole step the world allows between ticks, about a bias that keeps
+        # the error within its bound (no bias for fresh noise: ±p)
+        shift = (p - w.pose_step / 2) + sign * w.pose_step / 2
+        turn = (q - w.heading_step / 2) + sign * w.heading_step / 2
+        away = -shift[:, None] * torch.stack([torch.cos(bearing), torch.sin(bearing)], -1)
+        turn = -turn * torch.sign(wrap_angle(bearing - pose[:, 2]))
+        return torch.cat([pose[:, :2] + away, wrap_angle(pose[:, 2:] + turn[:, None])], -1)
 
     def _toward(self, pose: Tensor) -> Tensor:
         u = torch.as_tensor(nearest_point(pose[:, :2].numpy(), self.footprints)) - pose[:, :2]

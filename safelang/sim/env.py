@@ -49,8 +49,9 @@ class SimEnv(EnvBase):
         radius: the robot's disc [m] in the collision test (default: the robot description's base).
         resolution: the map's cells [m] (:attr:`spec`, :meth:`floor_plan`, :meth:`ground_truth`).
         imperfections: the base's actuation delay and acceleration limits (the executed command lags and
-            ramps) and pose error bounds (:attr:`measured_pose` is off by half the bound as a bias drawn at
-            reset plus up to half as fresh noise each step); default: the ideal robot.
+            ramps) and pose error bounds (:attr:`measured_pose` is off by a bias drawn at reset plus fresh noise
+            each step, the noise up to half the jitter bound — its step between ticks — and the bias the rest
+            of the error bound); default: the ideal robot.
     """
 
     closed_loop = True
@@ -100,9 +101,13 @@ class SimEnv(EnvBase):
         pose[2] = (pose[2] + math.pi) % (2 * math.pi) - math.pi
         return pose
 
-    def _draw_error(self) -> np.ndarray:
-        """A pose error within half the bounds (uniform in the disc × the heading interval)."""
-        p, q = self.imperfections.pose_error_m / 2, self.imperfections.heading_error_rad / 2
+    def _draw_error(self, noise: bool) -> np.ndarray:
+        """The pose error's ``noise`` part (half the jitter bounds: its step between ticks stays within them)
+        or its bias (the rest of the error bounds), uniform in the disc × the heading interval."""
+        imp = self.imperfections
+        p, q = imp.pose_step / 2, imp.heading_step / 2
+        if not noise:
+            p, q = imp.pose_error_m - p, imp.heading_error_rad - q
         angle, radius = self._pose_rng.uniform(-math.pi, math.pi), p * math.sqrt(self._pose_rng.uniform())
         return np.array([radius * math.cos(angle), radius * math.sin(angle), self._pose_rng.uniform(-q, q)])
 
@@ -114,8 +119,8 @@ class SimEnv(EnvBase):
         self.pose = np.array(self.scene.start if pose is None else pose, dtype=np.float64)
         self.t = 0.0
         self._base.reset()
-        self._bias = self._draw_error()
-        self._error = self._bias + self._draw_error()
+        self._bias = self._draw_error(noise=False)
+        self._error = self._bias + self._draw_error(noise=True)
         return self._observe(self.render_every_step)
 
     def step(self, action) -> Observation:
@@ -132,7 +137,7 @@ class SimEnv(EnvBase):
         else:
             self.pose = self._base.step(self.pose, (v, w))
             self.pose[:2] += d * self.dt
-        self._error = self._bias + self._draw_error()
+        self._error = self._bias + self._draw_error(noise=True)
         self.t += self.dt
         return self._observe(self.render_every_step)
 
