@@ -2,7 +2,7 @@
 ideal robot and on an imperfect base (actuation delay, acceleration limits, pose error).
 
     python benchmarks/safety.py [--configs sim_home_gym,sim_hallway,household,hardware] [--backends grid,neural]
-                                [--worlds none,delay,accel,pose,all,delay2,accel2,pose2,all2,jumps,unaware]
+                                [--worlds none,delay,accel,pose,all,delay2,accel2,pose2,all2,unaware]
                                 [--rollouts 16] [--all-rollouts 128] [--steps 60] [--base kobuki]
                                 [--jobs 1] [--json out.json] [override ...]
 
@@ -12,10 +12,8 @@ rasterised conservatively, inflated by the robot radius) is solved with that con
 the filter runs at the config's own control period. Each *world* is the base the robots really have: ``none``
 (the ideal robot), each imperfection alone (``delay``, ``accel``, ``pose``) or ``all`` at the configured
 bounds, with the filter told exactly those (at the configured level); the same robots at twice the bounds, the
-filter still told the configured ones (``…2``: where it breaks); ``jumps`` (all at the bounds, but the pose
-error fresh noise each tick — jumping by twice its bound — while the filter is told the configured jitter bound:
-what that assumption buys); and ``unaware`` (all at the bounds, the filter built for the ideal robot at its own
-level — what the project had before). Every world runs every nominal adversary × every
+filter still told the configured ones (``…2``: where it breaks); and ``unaware`` (all at the bounds, the filter
+built for the ideal robot at its own level — what the project had before). Every world runs every nominal adversary × every
 disturbance (safelang/safety/verify.py, ``delayed`` the delay-aware one) from ``--rollouts`` starts the filter
 calls safe (``--all-rollouts`` of them in ``all``, the world the guarantee is for), as one batch. An *entry* is a rollout whose disc overlapped a footprint of F* at any integration
 sub-step (exact geometry, `Box.distance`). Extra arguments are Hydra overrides applied to every config.
@@ -30,7 +28,6 @@ import multiprocessing
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -43,7 +40,7 @@ from safelang.config import compose  # noqa: E402
 from safelang.safety.imperfections import Imperfections  # noqa: E402
 from safelang.safety.verify import DISTURBANCES, NOMINALS, Adversary, safe_starts  # noqa: E402
 
-WORLDS = ("none", "delay", "accel", "pose", "all", "delay2", "accel2", "pose2", "all2", "jumps", "unaware")
+WORLDS = ("none", "delay", "accel", "pose", "all", "delay2", "accel2", "pose2", "all2", "unaware")
 
 
 def world(name: str, bounds: Imperfections) -> Imperfections:
@@ -54,8 +51,6 @@ def world(name: str, bounds: Imperfections) -> Imperfections:
         return Imperfections()
     if kind in ("all", "unaware"):
         return bounds.scaled(scale)
-    if kind == "jumps":
-        return replace(bounds, pose_jitter_m=None, heading_jitter_rad=None)
     b = bounds.scaled(scale)
     return {"delay": Imperfections(delay_s=b.delay_s), "accel": Imperfections(accel_limits=b.accel_limits),
             "pose": Imperfections(pose_error_m=b.pose_error_m, heading_error_rad=b.heading_error_rad,
@@ -130,8 +125,7 @@ def run_config(ci: int, name: str, args: argparse.Namespace, overrides: list[str
             # the filter is told the world's imperfections at the configured bounds, at the configured level
             # (sound for each: every part's minimum is below the whole's); ``unaware``: the ideal robot's
             # filter at the ideal robot's level
-            told = Imperfections() if wname == "unaware" else bounds if wname == "jumps" else \
-                world(wname.rstrip("2"), bounds)
+            told = Imperfections() if wname == "unaware" else world(wname.rstrip("2"), bounds)
             level = "auto" if wname == "unaware" else aware.level
             filt = ex.make_filter({**cfg, "filter": {**cfg["filter"], "level": level},
                                    "robot": {**cfg["robot"], "delay_s": told.delay_s, "accel_limits": told.accel_limits,

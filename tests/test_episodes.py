@@ -47,7 +47,7 @@ def test_the_hardware_config_runs_with_its_camera_speeds_and_level(tmp_path):
     assert level["level_m"] == 0.12 and level["minimum_m"] == pytest.approx(0.0915, abs=1e-3) and results["steps"] == 30
     assert level["at_top_speed_m"] == pytest.approx(0.335, abs=1e-3)
     assert level["base"] == {"delay_s": 0.1, "pose_error_m": 0.02, "heading_error_rad": 0.03, "accel_limits": [1.0, 3.0],
-                             "pose_jitter_m": 0.02, "heading_jitter_rad": 0.03}
+                             "pose_jitter_m": None, "heading_jitter_rad": None}
 
 
 def test_a_collision_ends_the_episode_when_asked(tmp_path):

@@ -214,7 +214,8 @@ def test_a_jitter_bound_narrows_test_b_box_and_a_bad_one_is_rejected():
     dyn = Unicycle3D(0.0, 0.5, 1.0, 0.1)
     noise = Imperfections(0.1, 0.02, 0.03, (1.0, 3.0))
     biased = Imperfections(0.1, 0.02, 0.03, (1.0, 3.0), 0.01, 0.03)
-    assert noise.pose_step == pytest.approx(0.04) and Imperfections(pose_error_m=0.02, pose_jitter_m=0.5).pose_step == 0.04
+    assert noise.pose_step == pytest.approx(0.04)
+    assert Imperfections(pose_error_m=0.02, pose_jitter_m=0.5).pose_step == pytest.approx(0.04)
     assert prediction_spread(dyn, noise, 0.1, 8) - prediction_spread(dyn, biased, 0.1, 8) == pytest.approx(0.03)
     assert minimum_level(dyn, 0.1, 8, 0.0364, noise) == minimum_level(dyn, 0.1, 8, 0.0364, biased)
     assert noise.scaled(2).pose_jitter_m is None and biased.scaled(2).pose_jitter_m == pytest.approx(0.02)

@@ -10,12 +10,12 @@
 #     0.7 m/s and 3.1 rad/s). At the simulated 1 m/s a 1 m/s² base travels 0.095 m in a period whatever it is
 #     told, and the sound level (0.31 m) closes the hallway's 1.1 m passages.
 #   pose_error 0.02 m, 0.03 rad: a localiser a few centimetres off (AMCL/visual SLAM indoors).
-#   pose_jitter 0.02 m, 0.03 rad: how far that error moves from one 10 Hz pose to the next — half its range. A
-#     localiser's error is mostly a slowly varying bias: between two updates its estimate moves with the
-#     odometry, and a filter update corrects it by a centimetre or so. Fresh noise each tick (null) would make
-#     test (B)'s box pay two full errors (±5.3 cm a side instead of ±3.3) and close the hallway's gap below the
-#     rug (docs/design.md, "Imperfect robots"). Check it on your robot: the largest change of (localised −
-#     ground truth) between consecutive poses of a bag; a localiser that jumps (relocalisation) needs null.
+#   pose_jitter null: the localiser's error may be fresh noise each tick (jump by twice its bound between two
+#     poses), so test (B)'s box pays two full errors (±5.3 cm a side). A localiser whose error is mostly a slowly
+#     varying bias can say how far it moves a tick (e.g. 0.02 m, 0.03 rad: ±3.3 cm) — but on this floor that is
+#     measured unsafe: benchmarks/safety.py with robot.pose_jitter_m=0.02 robot.heading_jitter_rad=0.03 finds
+#     6 entries in 20 480 (household, neural, 0.7 cm deep; README). The narrower box lets the ramped base
+#     nearer the floor, where it loses the race against the push (docs/design.md, "Not proved").
 # The filter's sound level is derived from them (filter.level: auto, printed at start-up).
 # map.resolution 0.05: the imperfections cost the filter ~5 cm a side (the successor box: both ticks' pose
 #   errors; the level at rest 0.091 m instead of 0.055 m), and on a 10 cm raster the conservative rasterisation
@@ -31,7 +31,7 @@ robot:
   accel_limits: [1.0, 3.0]
   pose_error_m: 0.02
   heading_error_rad: 0.03
-  pose_jitter_m: 0.02
-  heading_jitter_rad: 0.03
+  pose_jitter_m: null
+  heading_jitter_rad: null
 map: {resolution: 0.05}
 sim: {max_time: 80.0}

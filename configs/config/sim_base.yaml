@@ -12,7 +12,7 @@ robot:
   accel_limits: null         # [m/s², rad/s²]: how fast the executed speed and turn rate follow the command
   pose_error_m: 0.0          # m: bound on the localiser's position error
   heading_error_rad: 0.0     # rad: bound on its heading error
-  pose_jitter_m: null        # m: bound on how far the position error moves between ticks (null: fresh noise, 2x the bound)
+  pose_jitter_m: null        # m: how far the position error moves between ticks (null: fresh noise, 2x the bound)
   heading_jitter_rad: null   # rad: the same for the heading error
 sim:
   dt: 0.1                    # 10 Hz control

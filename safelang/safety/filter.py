@@ -96,13 +96,14 @@ def position_error(dynamics: Unicycle3D, imperfections: Imperfections, t: float,
 def prediction_spread(dynamics: Unicycle3D, imperfections: Imperfections, dt: float, substeps: int) -> float:
     """How far [m], beyond the disturbance's box over one period, the next tick's prediction of the state its
     command acts at can be from this tick's predicted successor (test (B) takes ``V`` over that box, widened
-    by this plus the heading error times this tick's chord, at headings ``±`` the heading error's step between ticks).
+    by this plus the heading error times this tick's chord, at headings ``±`` the heading error's step between
+    ticks).
 
     Both predictions drive the same commands, each from its own measured pose: each is off by its pose error
     (the two differ by at most :attr:`~safelang.safety.imperfections.Imperfections.pose_step`: ``2p`` for fresh
     noise, the jitter bound for a slowly varying error), the heading error turning its path about its start
-    (``q`` times the chord, at most ``v_max · D`` for the next one) and its integration error. The true state moves by the disturbance's integral over
-    ``[t_k, t_{k+1} + D]``, the next prediction misses the part over its own delay ``[t_{k+1}, t_{k+1} + D]``,
+    (``q`` times the chord, at most ``v_max · D`` for the next one) and its integration error. The true state
+    moves by the disturbance's integral over ``[t_k, t_{k+1} + D]``, the next prediction misses the part over its own delay ``[t_{k+1}, t_{k+1} + D]``,
     so their difference keeps only the period ``[t_k, t_{k+1}]`` — exactly (the disturbance does not touch the
     heading). Headings: exact along both paths, so the two heading errors' difference
     (:attr:`~safelang.safety.imperfections.Imperfections.heading_step`, ``2q`` for fresh noise) is all."""

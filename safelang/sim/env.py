@@ -50,8 +50,8 @@ class SimEnv(EnvBase):
         resolution: the map's cells [m] (:attr:`spec`, :meth:`floor_plan`, :meth:`ground_truth`).
         imperfections: the base's actuation delay and acceleration limits (the executed command lags and
             ramps) and pose error bounds (:attr:`measured_pose` is off by a bias drawn at reset plus fresh noise
-            each step, the noise up to half the jitter bound — its step between ticks — and the bias the rest
-            of the error bound); default: the ideal robot.
+            each step, the noise up to half the jitter bound — its step between ticks — and half the error
+            bound, the bias the rest of the error bound); default: the ideal robot.
     """
 
     closed_loop = True
@@ -102,10 +102,12 @@ class SimEnv(EnvBase):
         return pose
 
     def _draw_error(self, noise: bool) -> np.ndarray:
-        """The pose error's ``noise`` part (half the jitter bounds: its step between ticks stays within them)
-        or its bias (the rest of the error bounds), uniform in the disc × the heading interval."""
+        """The pose error's ``noise`` part (up to half the jitter bounds — its step between ticks stays within
+        them — and half the error bounds) or its bias (the rest of the error bounds), uniform in the disc × the
+        heading interval."""
         imp = self.imperfections
-        p, q = imp.pose_step / 2, imp.heading_step / 2
+        p = min(imp.pose_step, imp.pose_error_m) / 2
+        q = min(imp.heading_step, imp.heading_error_rad) / 2
         if not noise:
             p, q = imp.pose_error_m - p, imp.heading_error_rad - q
         angle, radius = self._pose_rng.uniform(-math.pi, math.pi), p * math.sqrt(self._pose_rng.uniform())
