@@ -28,6 +28,7 @@ import multiprocessing
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -128,11 +129,7 @@ def run_config(ci: int, name: str, args: argparse.Namespace, overrides: list[str
             told = Imperfections() if wname == "unaware" else world(wname.rstrip("2"), bounds)
             level = "auto" if wname == "unaware" else aware.level
             filt = ex.make_filter({**cfg, "filter": {**cfg["filter"], "level": level},
-                                   "robot": {**cfg["robot"], "delay_s": told.delay_s, "accel_limits": told.accel_limits,
-                                             "pose_error_m": told.pose_error_m,
-                                             "heading_error_rad": told.heading_error_rad,
-                                             "pose_jitter_m": told.pose_jitter_m,
-                                             "heading_jitter_rad": told.heading_jitter_rad}}, backend)
+                                   "robot": {**cfg["robot"], **asdict(told)}}, backend)
             adversary = Adversary(filt, footprints, ex.robot_radius(cfg), seed=args.seed, world=world(wname, bounds))
             start = time.perf_counter()
             starts = many[:args.all_rollouts if wname == "all" else args.rollouts]

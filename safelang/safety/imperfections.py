@@ -44,13 +44,13 @@ class Imperfections:
     heading_jitter_rad: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("delay_s", "pose_error_m", "heading_error_rad", "pose_jitter_m", "heading_jitter_rad"):
+        for name, nullable in (("delay_s", False), ("pose_error_m", False), ("heading_error_rad", False),
+                               ("pose_jitter_m", True), ("heading_jitter_rad", True)):
             value = getattr(self, name)
-            if value is None and "jitter" in name:
+            if value is None and nullable:
                 continue
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise ValueError(f"robot.{name}={value!r}: must be a finite number >= 0" +
-                                 (" or null" if "jitter" in name else ""))
+                raise ValueError(f"robot.{name}={value!r}: must be a finite number >= 0" + (" or null" if nullable else ""))
         if self.accel_limits is not None:
             a = tuple(float(x) for x in self.accel_limits)
             if len(a) != 2 or not all(x > 0 for x in a):
@@ -73,13 +73,12 @@ class Imperfections:
     def pose_step(self) -> float:
         """How far [m] the position error can move between consecutive ticks' measurements: the jitter bound,
         at most twice the error bound (two errors of opposite sign)."""
-        return 2 * self.pose_error_m if self.pose_jitter_m is None else min(2 * self.pose_error_m, self.pose_jitter_m)
+        return _step(self.pose_error_m, self.pose_jitter_m)
 
     @property
     def heading_step(self) -> float:
         """How far [rad] the heading error can move between consecutive ticks' measurements (:attr:`pose_step`)."""
-        q = self.heading_error_rad
-        return 2 * q if self.heading_jitter_rad is None else min(2 * q, self.heading_jitter_rad)
+        return _step(self.heading_error_rad, self.heading_jitter_rad)
 
     def scaled(self, k: float) -> "Imperfections":
         """Every bound ``k`` times as bad (accelerations ``k`` times lower): the benchmark's 2× rows."""
@@ -119,6 +118,11 @@ class Imperfections:
         a = self.accel_limits[0]
         ramp = min(dt, max(fast - slow, 0.0) / a)
         return fast * ramp - a * ramp * ramp / 2 + slow * (dt - ramp)
+
+
+def _step(bound: float, jitter: float | None) -> float:
+    """How far an error within ``bound`` moves between two ticks when it moves at most ``jitter`` (``None``: any)."""
+    return 2 * bound if jitter is None else min(2 * bound, jitter)
 
 
 def velocity_after(w0: Tensor, c: Tensor, accel: Tensor, t: float | Tensor) -> Tensor:

@@ -134,11 +134,11 @@ class Adversary:
             sign[1::2] = -1.0
         # the alternating rows swing by the whole step the world allows between ticks, about a bias that keeps
         # the error within its bound (no bias for fresh noise: ±p)
-        shift = (p - w.pose_step / 2) + sign * w.pose_step / 2
-        turn = (q - w.heading_step / 2) + sign * w.heading_step / 2
+        shift = (p - w.pose_step / 2) + sign * w.pose_step / 2                   # [m] away from the footprint
+        turn = (q - w.heading_step / 2) + sign * w.heading_step / 2              # [rad] away from facing it
         away = -shift[:, None] * torch.stack([torch.cos(bearing), torch.sin(bearing)], -1)
-        turn = -turn * torch.sign(wrap_angle(bearing - pose[:, 2]))
-        return torch.cat([pose[:, :2] + away, wrap_angle(pose[:, 2:] + turn[:, None])], -1)
+        heading = pose[:, 2] - turn * torch.sign(wrap_angle(bearing - pose[:, 2]))
+        return torch.cat([pose[:, :2] + away, wrap_angle(heading[:, None])], -1)
 
     def _toward(self, pose: Tensor) -> Tensor:
         u = torch.as_tensor(nearest_point(pose[:, :2].numpy(), self.footprints)) - pose[:, :2]
