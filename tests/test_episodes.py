@@ -109,3 +109,29 @@ def test_the_planner_plans_around_the_cells_the_published_value_rules_out(tmp_pa
         off.env.close()
     finally:
         episode.env.close()
+
+
+def test_a_real_bases_planner_reads_the_value_where_the_filter_will_move_the_robot(tmp_path):
+    """With the Kobuki (pose error, delay) the planner's ``value`` term reads the published value at its worst
+    over the corners those imperfections add to test (B)'s box (``ex.spread_values``), no higher than the
+    backend's: it plans where the filter lets the robot move, not into a place every command's box leaves (the
+    hallway's gap below the rug). The ideal robot's planner reads the backend's own (the test above)."""
+    import torch
+
+    from safelang import experiments as ex
+
+    cfg = compose("config=sim_hallway", "base=kobuki", "commands=[]", "map.resolution=0.1", "brt.theta_cells=16",
+                  "output.tensorboard=false")
+    episode = Episode(cfg, tmp_path)
+    try:
+        episode.env.reset(0)
+        episode.initial_value()
+        backend, grid = episode.backend, episode.backend.grid
+        spread = ex.spread_values(episode.filter.check, grid, backend.values)
+        states = torch.rand(3000, 3, dtype=torch.float64) * torch.tensor([9.0, 4.0, 6.2]) + torch.tensor([0, 0, -3.1])
+        ours, theirs = episode.plan_context.value(states), backend.value(states)
+        expected = torch.minimum(theirs, grid.interpolate(spread, states.to(spread), outside=float("-inf")).to(theirs))
+        assert torch.equal(ours, expected)
+        assert (ours <= theirs).all() and (ours < theirs - 0.02).any()
+    finally:
+        episode.env.close()

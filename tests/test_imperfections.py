@@ -348,3 +348,33 @@ def test_the_simulator_applies_the_base_and_reports_the_pose_as_measured():
         start = ideal.pose.copy()
         obs = ideal.step((0.5, 0.0))
         assert ideal.pose[0] - start[0] == pytest.approx(0.05) and np.array_equal(obs.pose, ideal.pose)
+
+
+def test_the_planner_reads_the_value_at_its_worst_over_what_the_imperfections_add_to_test_b(kobuki_room):
+    """``spread_values``: the Kobuki's value at every node at its worst over the corners its pose error and
+    delay add to (B)'s box (``prediction_spread`` a side, at headings ± the heading step) — the same as
+    interpolating the value at each corner; nodes whose corners leave the grid are ``-inf``. The ideal robot
+    adds nothing (``None``: the planner reads the backend's value), and the planner's value is never above the
+    backend's."""
+    from safelang import experiments as ex
+    from safelang.safety.filter import prediction_spread
+
+    cfg, backend = kobuki_room
+    check = ex.hold_check(cfg)
+    offsets = check.spread_offsets()
+    spread = prediction_spread(check.dynamics, check.imperfections, check.dt, check.substeps)
+    assert offsets.shape == (12, 3) and spread > 0.04
+    assert offsets[:, :2].abs().unique().tolist() == pytest.approx([spread])
+    assert sorted(set(offsets[:, 2].tolist())) == pytest.approx([-0.06, 0.0, 0.06])
+    grid = backend.grid.to(dtype=torch.float64)
+    values = backend.values.double()
+    worst = ex.spread_values(check, grid, values)
+    brute = torch.stack([grid.interpolate(values, grid.states + o, outside=-math.inf) for o in offsets.double()]).amin(0)
+    inside = torch.isfinite(brute)
+    assert 0.5 < inside.float().mean() < 1 and torch.equal(torch.isfinite(worst), inside)
+    torch.testing.assert_close(worst[inside], brute[inside], rtol=0, atol=1e-12)
+    assert ex.spread_values(ex.hold_check(cfg, Imperfections()), grid, values) is None
+    value = ex.planner_value(backend, ex.spread_values(check, backend.grid, backend.values))
+    states = torch.rand(2000, 3, dtype=torch.float64) * torch.tensor([4.0, 3.0, 6.28], **F64) - torch.tensor([0, 0, 3.14], **F64)
+    ours, theirs = value(states), backend.value(states)
+    assert (ours <= theirs).all() and (ours < theirs - 0.01).any()

@@ -21,4 +21,6 @@ cost:
   cost_to_go: {weight: 1.0}     # path length to the goal around F̂ (goal: the paper's Euclidean distance)
   collision: {weight: 1.0e4}    # high penalty inside mapped obstacles (inflated by the robot radius)
   value: {weight: 1.0e4}        # per metre a rollout state's published value is below filter.level (filtered
-                                # methods with avoid_value_unsafe; zero for the others): approach gaps aligned
+                                # methods with avoid_value_unsafe; zero for the others): approach gaps aligned. A
+                                # real base's reads the value at its worst over what its pose error and delay add
+                                # to the filter's successor box: no planning where the filter will not move it

@@ -85,6 +85,7 @@ class Episode:
             self.method.planner_map == "inferred" or not self.method.language)
         self._safe_headings: np.ndarray | None = None       # (W, H) share of certified headings, published value
         self._heading = None                                # the planner's (x, y, θ) cost-to-go of that value
+        self._spread = None                                 # that value at its worst over (B)'s spread (ex.spread_values)
         self._physical = self.predictor.physical_source.occupied
         self._goal = tuple(self.env.goal)
         self._stall: dict | None = None         # the stall in force (:meth:`_watch_progress`)
@@ -168,8 +169,8 @@ class Episode:
             if self.waiting_at is not None:
                 context = ex.plan_context(self.waiting_at, occupied, self.spec, r, blocked=closed)
         if self._value_aware:               # the planner's ``value`` term reads the value in force
-            context = dataclasses.replace(context, value=self.backend.value, value_level=self.filter.level,
-                                          heading_cost=heading)
+            context = dataclasses.replace(context, value=ex.planner_value(self.backend, self._spread),
+                                          value_level=self.filter.level, heading_cost=heading)
         return context
 
     def _certified_route(self):
@@ -247,22 +248,25 @@ class Episode:
             self._holding = None
         return self._holding is not None
 
-    def _value_published(self, heading_cost=None) -> None:
-        """Re-plan with the share of headings the new value certifies per cell (``V > filter.level``) and the
-        cost-to-go over (x, y, θ) through the states it certifies (``heading_cost``, solved with it)."""
+    def _value_published(self, heading_cost=None, spread=None) -> None:
+        """Re-plan with the share of headings the new value certifies per cell (``V > filter.level``), the
+        cost-to-go over (x, y, θ) through the states it certifies (``heading_cost``, solved with it) and the value
+        at its worst over test (B)'s spread (``spread``: :func:`ex.spread_values`, solved with it)."""
         if not self._value_aware or self.backend.values is None:
             return
         self._safe_headings = ex.safe_headings(self.backend.values, self.filter.level)
-        self._heading = heading_cost
+        self._heading, self._spread = heading_cost, spread
         self.plan_context = self._plan_context(self._physical)
 
     def _solve(self, margin: torch.Tensor, goal) -> tuple:
-        """The worker's job: the value of ``margin`` and, for a value-aware planner, its (x, y, θ) cost-to-go
-        to ``goal`` — both off the loop's thread under the realtime clock."""
+        """The worker's job: the value of ``margin`` and, for a value-aware planner, what it plans with — its
+        (x, y, θ) cost-to-go to ``goal`` and its worst over test (B)'s spread — all off the loop's thread under
+        the realtime clock."""
         update = self.backend.compute(margin)
-        plan = ex.heading_plan(self.cfg, update.values, self.backend.grid, self.filter.level, goal) \
-            if self._value_aware else None
-        return update, plan
+        if not self._value_aware:
+            return update, None, None
+        return (update, ex.heading_plan(self.cfg, update.values, self.backend.grid, self.filter.level, goal),
+                ex.spread_values(self.filter.check, self.backend.grid, update.values))
 
     def _timing_split(self) -> dict[str, float] | None:
         """The loop's wall time by phase [s], ``other`` the remainder (``None`` before the loop ran)."""
@@ -305,8 +309,10 @@ class Episode:
         if self.backend is not None:
             report = self.backend.update(self._margin(self.failure))
             self.log["brt_update_s"].append(report.seconds)
-            self._value_published(ex.heading_plan(self.cfg, self.backend.values, self.backend.grid, self.filter.level,
-                                                  self.env.goal) if self._value_aware and report.ok else None)
+            if self._value_aware and report.ok:
+                values, grid = self.backend.values, self.backend.grid
+                self._value_published(ex.heading_plan(self.cfg, values, grid, self.filter.level, self.env.goal),
+                                      ex.spread_values(self.filter.check, grid, values))
 
     def _request_brt(self, t: float) -> None:
         """Ask for the value of the latest F̂; meanwhile the queries respect it (``backend.expect``)."""
@@ -362,11 +368,11 @@ class Episode:
             try:
                 if done.error is not None:
                     raise done.error
-                update, heading_cost = done.value
+                update, heading_cost, spread = done.value
                 with self._timed("value_updates"):
                     self.backend.publish(update)
                 with self._timed("planner"):
-                    self._value_published(heading_cost)
+                    self._value_published(heading_cost, spread)
                 self._check_reachable(t)
                 self._value_version = self._brt_version
                 record.update(published_t=t, strategy=update.strategy)

@@ -369,6 +369,17 @@ class HoldCheck:
             corners = (corners[..., :, None, :] + turn).flatten(-3, -2)                     # (..., 12, 3)
         return end[..., None, :] + corners
 
+    def spread_offsets(self) -> Tensor:
+        """``(K, 3)``: the corners the base's imperfections add to :meth:`successor_box` about a successor — the
+        :func:`prediction_spread` a side, at headings ``0`` and ``±`` the heading error's step (``K = 4``, or 12
+        with a heading error); one zero row for the ideal robot, whose box is the disturbance's alone. A planner
+        that keeps ``V`` above the level at these corners plans where the filter will move the robot."""
+        if self._spread == 0 and len(self._corner_heading) == 1:
+            return torch.zeros(1, 3)
+        xy = self._signs * torch.tensor([self._spread, self._spread, 0.0])
+        turn = torch.tensor([[0.0, 0.0, h] for h in self._corner_heading])
+        return (xy[:, None, :] + turn).reshape(-1, 3)
+
     def successor(self, value, arc: Tensor, origin: Tensor | None = None) -> Tensor:
         """Test (B)'s bound ``(B, C)`` [m] on held arcs: the smallest value over :meth:`successor_box`; NaN is
         ``-inf``."""
