@@ -262,51 +262,16 @@ def heading_plan(cfg, values: torch.Tensor | None, grid, level: float, goal) -> 
 def spread_values(check: HoldCheck, grid, values: torch.Tensor | None) -> torch.Tensor | None:
     """The published ``values`` ``(W, H, Θ)`` [m] at their worst over the corners the base's imperfections add to
     test (B)'s box about each node (:meth:`~safelang.safety.filter.HoldCheck.spread_offsets`): what the planner
-    keeps above the filter's level so that the filter will move the robot where it plans. Every node moves by
-    the same offset, so each corner is one trilinear shift of the whole grid (``Grid.interpolate`` at the
-    offset nodes; off the grid in x or y is ``-inf``). ``None`` for the ideal robot (no spread: the values
-    themselves) or before any value."""
+    keeps above the filter's level so that the filter will move the robot where it plans. Each corner is one
+    shift of the whole grid (:meth:`~solvers.grid.Grid.shifted`; off the grid in x or y is ``-inf``). ``None``
+    for the ideal robot (no spread: the values themselves) or before any value."""
     offsets = check.spread_offsets()
     if values is None or not offsets.abs().any():
         return None
     worst = torch.full_like(values, float("inf"))
     for offset in offsets.tolist():
-        worst = torch.minimum(worst, _shifted(values, [o / h for o, h in zip(offset, grid.spacing)], grid.periodic_dims))
+        worst = torch.minimum(worst, grid.shifted(values, offset))
     return worst
-
-
-def _shifted(values: torch.Tensor, cells, periodic) -> torch.Tensor:
-    """``values`` ``(W, H, Θ)`` interpolated (multilinear) ``cells`` ``(3,)`` nodes further along each axis: periodic
-    axes wrap, elsewhere a point past the last node is ``-inf``."""
-    out = None
-    for corner in range(8):
-        part, weight = values, 1.0
-        for d, c in enumerate(cells):
-            lower, frac = math.floor(c), c - math.floor(c)
-            upper = corner >> d & 1
-            w = frac if upper else 1.0 - frac
-            if w == 0.0:
-                part = None
-                break
-            part, weight = _roll(part, lower + upper, d, d in periodic), weight * w
-        if part is not None:
-            out = part * weight if out is None else out + part * weight
-    return out
-
-
-def _roll(values: torch.Tensor, n: int, dim: int, periodic: bool) -> torch.Tensor:
-    """``values`` read ``n`` nodes further along ``dim`` (``out[i] = values[i + n]``): wrapped when ``periodic``,
-    ``-inf`` past the end otherwise."""
-    if periodic:
-        return torch.roll(values, -n, dim)
-    if n == 0:
-        return values
-    size = values.shape[dim]
-    fill = torch.full_like(values.narrow(dim, 0, min(abs(n), size)), float("-inf"))
-    if abs(n) >= size:
-        return torch.full_like(values, float("-inf"))
-    kept = values.narrow(dim, n, size - n) if n > 0 else values.narrow(dim, 0, size + n)
-    return torch.cat([kept, fill] if n > 0 else [fill, kept], dim)
 
 
 def planner_value(backend: ValueBackend, spread: torch.Tensor | None):

@@ -144,6 +144,40 @@ class Grid:
         out = torch.where(inside.reshape(-1, *pad), out, torch.full_like(out, outside))
         return out.reshape(tuple(batch) + tuple(extra))
 
+    def shifted(self, values: Tensor, offset: Sequence[float], outside: float = float("-inf")) -> Tensor:
+        """Grid ``values`` ``shape`` interpolated (multilinear) at every node moved by the same ``offset``
+        ``(ndim,)`` [state units]: :meth:`interpolate` at ``states + offset``, as one weighted sum of ``2^ndim``
+        shifted copies (no per-node stencil). Periodic dimensions wrap; past the last node of another, ``outside``."""
+        if tuple(values.shape) != self.shape:
+            raise ValueError(f"values of shape {tuple(values.shape)} are not on the grid {self.shape}")
+        cells = [float(o) / h for o, h in zip(offset, self.spacing)]
+        out = None
+        for corner in range(2 ** self.ndim):
+            part, weight = values, 1.0
+            for d, c in enumerate(cells):
+                upper = corner >> d & 1
+                w = c - math.floor(c) if upper else 1.0 - (c - math.floor(c))
+                if w == 0.0:
+                    break
+                part, weight = self._roll(part, math.floor(c) + upper, d, outside), weight * w
+            else:
+                out = part * weight if out is None else out + part * weight
+        return out
+
+    def _roll(self, values: Tensor, n: int, dim: int, outside: float) -> Tensor:
+        """``values`` read ``n`` nodes further along ``dim`` (``out[i] = values[i + n]``): wrapped in a periodic
+        dimension, ``outside`` past the end in another."""
+        if dim in self.periodic_dims:
+            return torch.roll(values, -n, dim)
+        size = values.shape[dim]
+        if n == 0:
+            return values
+        if abs(n) >= size:
+            return torch.full_like(values, outside)
+        fill = torch.full_like(values.narrow(dim, 0, abs(n)), outside)
+        kept = values.narrow(dim, n, size - n) if n > 0 else values.narrow(dim, 0, size + n)
+        return torch.cat([kept, fill] if n > 0 else [fill, kept], dim)
+
 
 def signed_distance(occupied: np.ndarray | Tensor, grid: Grid, robot_radius: float = 0.0,
                     outside_is_failure: bool = True) -> Tensor:

@@ -121,3 +121,17 @@ def test_signed_distance_is_bit_reproducible_whatever_the_buffer_alignment():
         view[:] = occ
         margins.append(signed_distance(view, grid, robot_radius=0.18))
     assert all(torch.equal(m, margins[0]) for m in margins)
+
+
+@pytest.mark.parametrize("offset", [(0.13, -0.07, 0.3), (-0.3, 0.21, -1.0), (0.225, 0.0, 0.0), (0.0, 0.0, 2 * math.pi)])
+def test_shifting_the_whole_grid_is_interpolating_at_the_shifted_nodes(offset):
+    """``Grid.shifted``: the values at every node moved by one offset equal ``interpolate`` there — the heading
+    wraps (a full turn is the values themselves), a node moved past the x or y edge is ``outside``."""
+    grid = Grid((0.0, 0.0, -math.pi), (2.0, 1.0, math.pi), (21, 11, 12), dtype=torch.float64)
+    values = torch.randn(21, 11, 12, dtype=torch.float64, generator=torch.Generator().manual_seed(0))
+    shifted = grid.shifted(values, offset)
+    reference = grid.interpolate(values, grid.states + torch.tensor(offset, dtype=torch.float64), outside=-math.inf)
+    inside = torch.isfinite(reference)
+    assert torch.equal(torch.isfinite(shifted), inside) and inside.any()
+    assert inside.all() == (offset[:2] == (0.0, 0.0))
+    torch.testing.assert_close(shifted[inside], reference[inside], rtol=0, atol=1e-12)
