@@ -263,10 +263,14 @@ class Episode:
         (x, y, θ) cost-to-go to ``goal`` and its worst over test (B)'s spread — all off the loop's thread under
         the realtime clock."""
         update = self.backend.compute(margin)
-        if not self._value_aware:
-            return update, None, None
-        return (update, ex.heading_plan(self.cfg, update.values, self.backend.grid, self.filter.level, goal),
-                ex.spread_values(self.filter.check, self.backend.grid, update.values))
+        return (update, *self._plans(update.values, goal)) if self._value_aware else (update, None, None)
+
+    def _plans(self, values: torch.Tensor, goal) -> tuple:
+        """What a value-aware planner plans with from published ``values``: the (x, y, θ) cost-to-go to ``goal``
+        through the states they certify and their worst over test (B)'s spread (:func:`ex.spread_values`)."""
+        grid = self.backend.grid
+        return (ex.heading_plan(self.cfg, values, grid, self.filter.level, goal),
+                ex.spread_values(self.filter.check, grid, values))
 
     def _timing_split(self) -> dict[str, float] | None:
         """The loop's wall time by phase [s], ``other`` the remainder (``None`` before the loop ran)."""
@@ -310,9 +314,7 @@ class Episode:
             report = self.backend.update(self._margin(self.failure))
             self.log["brt_update_s"].append(report.seconds)
             if self._value_aware and report.ok:
-                values, grid = self.backend.values, self.backend.grid
-                self._value_published(ex.heading_plan(self.cfg, values, grid, self.filter.level, self.env.goal),
-                                      ex.spread_values(self.filter.check, grid, values))
+                self._value_published(*self._plans(self.backend.values, self.env.goal))
 
     def _request_brt(self, t: float) -> None:
         """Ask for the value of the latest F̂; meanwhile the queries respect it (``backend.expect``)."""
