@@ -362,12 +362,17 @@ class HoldCheck:
         disc = self._spread + (0.0 if self._heading == 0 or origin is None else self._heading * torch.linalg.vector_norm(
             end[..., :2] - origin[:, None, :2].to(arc), dim=-1))
         half = self._box.to(arc) + torch.as_tensor(disc, dtype=arc.dtype, device=arc.device)[..., None]  # (B, C, 2)|(2,)
-        corners = self._signs.to(arc) * torch.nn.functional.pad(half, (0, 1))[..., None, :]   # (..., 4, 3)
-        if len(self._corner_heading) > 1:
-            turn = torch.nn.functional.pad(torch.tensor(self._corner_heading, dtype=arc.dtype, device=arc.device)[:, None],
-                                           (2, 0))                                           # (3, 3)
-            corners = (corners[..., :, None, :] + turn).flatten(-3, -2)                     # (..., 12, 3)
-        return end[..., None, :] + corners
+        return end[..., None, :] + self._corners(half)
+
+    def _corners(self, half: Tensor) -> Tensor:
+        """``(..., K, 3)``: the corners of boxes of half-widths ``half`` ``(..., 2)`` [m] about the origin, each at
+        headings ``0`` and ``±`` the heading error's step (``K = 4``, or 12 with a heading error)."""
+        corners = self._signs.to(half) * torch.nn.functional.pad(half, (0, 1))[..., None, :]   # (..., 4, 3)
+        if len(self._corner_heading) == 1:
+            return corners
+        turn = torch.nn.functional.pad(torch.tensor(self._corner_heading, dtype=half.dtype, device=half.device)[:, None],
+                                       (2, 0))                                               # (3, 3)
+        return (corners[..., :, None, :] + turn).flatten(-3, -2)                            # (..., 12, 3)
 
     def spread_offsets(self) -> Tensor:
         """``(K, 3)``: the corners the base's imperfections add to :meth:`successor_box` about a successor — the
@@ -376,9 +381,7 @@ class HoldCheck:
         that keeps ``V`` above the level at these corners plans where the filter will move the robot."""
         if self._spread == 0 and len(self._corner_heading) == 1:
             return torch.zeros(1, 3)
-        xy = self._signs * torch.tensor([self._spread, self._spread, 0.0])
-        turn = torch.tensor([[0.0, 0.0, h] for h in self._corner_heading])
-        return (xy[:, None, :] + turn).reshape(-1, 3)
+        return self._corners(torch.tensor([self._spread, self._spread]))
 
     def successor(self, value, arc: Tensor, origin: Tensor | None = None) -> Tensor:
         """Test (B)'s bound ``(B, C)`` [m] on held arcs: the smallest value over :meth:`successor_box`; NaN is
