@@ -210,6 +210,7 @@ class HoldCheck:
         self.corners = self._signs * torch.tensor([hx, hy, 0.0])
         turn = imperfections.heading_step
         self._corner_heading = [0.0] if turn == 0 else [-turn, 0.0, turn]
+        self._turns = torch.tensor([[0.0, 0.0, h] for h in self._corner_heading], dtype=torch.float64)  # (1|3, 3)
         self._ramped = imperfections.accel_limits is not None
         # the brake tail (a base with acceleration limits): after the hold, the fallback command until the
         # velocity has ramped to it from anywhere, sampled TAIL_SAMPLES times a period
@@ -370,9 +371,7 @@ class HoldCheck:
         corners = self._signs.to(half) * torch.nn.functional.pad(half, (0, 1))[..., None, :]   # (..., 4, 3)
         if len(self._corner_heading) == 1:
             return corners
-        turn = torch.nn.functional.pad(torch.tensor(self._corner_heading, dtype=half.dtype, device=half.device)[:, None],
-                                       (2, 0))                                               # (3, 3)
-        return (corners[..., :, None, :] + turn).flatten(-3, -2)                            # (..., 12, 3)
+        return (corners[..., :, None, :] + self._turns.to(half)).flatten(-3, -2)           # (..., 12, 3)
 
     def spread_offsets(self) -> Tensor:
         """``(K, 3)``: the corners the base's imperfections add to :meth:`successor_box` about a successor — the
