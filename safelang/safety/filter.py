@@ -209,8 +209,9 @@ class HoldCheck:
         self._signs = torch.tensor([[sx, sy, 0.0] for sx in (-1, 1) for sy in (-1, 1)])
         self.corners = self._signs * torch.tensor([hx, hy, 0.0])
         turn = imperfections.heading_step
-        self._corner_heading = [0.0] if turn == 0 else [-turn, 0.0, turn]
-        self._turns = torch.tensor([[0.0, 0.0, h] for h in self._corner_heading], dtype=torch.float64)  # (1|3, 3)
+        # the heading offsets of each box corner: 0 and ± the heading error's step between ticks
+        self._turns = torch.tensor([[0.0, 0.0, h] for h in ([0.0] if turn == 0 else [-turn, 0.0, turn])],
+                                   dtype=torch.float64)                                     # (1|3, 3)
         self._ramped = imperfections.accel_limits is not None
         # the brake tail (a base with acceleration limits): after the hold, the fallback command until the
         # velocity has ramped to it from anywhere, sampled TAIL_SAMPLES times a period
@@ -369,7 +370,7 @@ class HoldCheck:
         """``(..., K, 3)``: the corners of boxes of half-widths ``half`` ``(..., 2)`` [m] about the origin, each at
         headings ``0`` and ``±`` the heading error's step (``K = 4``, or 12 with a heading error)."""
         corners = self._signs.to(half) * torch.nn.functional.pad(half, (0, 1))[..., None, :]   # (..., 4, 3)
-        if len(self._corner_heading) == 1:
+        if len(self._turns) == 1:
             return corners
         return (corners[..., :, None, :] + self._turns.to(half)).flatten(-3, -2)           # (..., 12, 3)
 
@@ -378,7 +379,7 @@ class HoldCheck:
         :func:`prediction_spread` a side, at headings ``0`` and ``±`` the heading error's step (``K = 4``, or 12
         with a heading error); one zero row for the ideal robot, whose box is the disturbance's alone. A planner
         that keeps ``V`` above the level at these corners plans where the filter will move the robot."""
-        if self._spread == 0 and len(self._corner_heading) == 1:
+        if self._spread == 0 and len(self._turns) == 1:
             return torch.zeros(1, 3)
         return self._corners(torch.tensor([self._spread, self._spread]))
 
