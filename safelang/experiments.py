@@ -144,7 +144,8 @@ def make_predictor(cfg, env: Env, m: Method) -> ConstraintPredictor:
     physical = FloorPlan(env.floor_plan(), env.spec) if p["mapping"] == "floor_plan" else OccupancyMapper(env.spec)
     detector = make_detector(cfg) if m.language else None
     tau = p["box_tau_dist"] if p["region"] == "box" and p.get("box_tau_dist") is not None else p["tau_dist"]
-    predictor = ConstraintPredictor(detector, env.spec, physical, region=p["region"], tau_dist=tau)
+    predictor = ConstraintPredictor(detector, env.spec, physical, region=p["region"], tau_dist=tau,
+                                    subcells=p.get("subcells", 1))
     predictor.language = make_language(cfg)
     return predictor
 

@@ -36,6 +36,14 @@ class MapSpec:
         shape = tuple(int(math.ceil((h - l) / resolution - 1e-6)) for l, h in zip(lo, hi))   # 1e-6: w·res round-off
         return MapSpec((float(lo[0]), float(lo[1])), float(resolution), shape)
 
+    def refined(self, subcells: int) -> "MapSpec":
+        """The same area on cells ``subcells`` times finer a side (``subcells`` odd, so each cell's centre is
+        the centre of its middle sub-cell; 1: this map)."""
+        k = int(subcells)
+        if k < 1 or k % 2 == 0:
+            raise ValueError(f"subcells must be an odd number >= 1, got {subcells!r}")
+        return self if k == 1 else MapSpec(self.origin, self.resolution / k, (self.shape[0] * k, self.shape[1] * k))
+
     @property
     def extent(self) -> tuple[float, float, float, float]:
         """``(x_min, x_max, y_min, y_max)`` [m] of the covered area."""
@@ -71,6 +79,22 @@ class MapSpec:
         lo = [self.origin[0] + h / 2, self.origin[1] + h / 2, -math.pi]
         hi = [self.origin[0] + (self.shape[0] - 0.5) * h, self.origin[1] + (self.shape[1] - 0.5) * h, math.pi]
         return Grid(lo, hi, (*self.shape, theta_cells), periodic_dims=(2,), dtype=dtype, device=device)
+
+
+def coarsen(fine: np.ndarray, subcells: int) -> np.ndarray:
+    """``(W, H)`` bool: the cells of which any of the ``subcells × subcells`` sub-cells of ``fine``
+    ``(k·W, k·H)`` is set (:meth:`MapSpec.refined`)."""
+    k = int(subcells)
+    W, H = fine.shape[0] // k, fine.shape[1] // k
+    if fine.shape != (W * k, H * k):
+        raise ValueError(f"a raster of shape {fine.shape} is not cut into {k}x{k} sub-cells")
+    return np.asarray(fine, dtype=bool).reshape(W, k, H, k).any(axis=(1, 3))
+
+
+def refine(cells: np.ndarray, subcells: int) -> np.ndarray:
+    """``(k·W, k·H)`` bool: each cell of ``cells`` ``(W, H)`` as its ``k × k`` sub-cells (the same area)."""
+    k = int(subcells)
+    return np.repeat(np.repeat(np.asarray(cells, dtype=bool), k, axis=0), k, axis=1)
 
 
 def iou(a: np.ndarray, b: np.ndarray) -> float | None:

@@ -180,24 +180,32 @@ class Grid:
 
 
 def signed_distance(occupied: np.ndarray | Tensor, grid: Grid, robot_radius: float = 0.0,
-                    outside_is_failure: bool = True) -> Tensor:
+                    outside_is_failure: bool = True, subcells: int = 1) -> Tensor:
     """Failure margin ``g`` [m] on the grid's first two dimensions from a boolean occupancy grid.
 
     ``occupied`` is ``(nx, ny)`` in state order (``[ix, iy]``), one value per grid node. The margin is the
     exact Euclidean signed distance to the boundary of the occupied set — which lies half a cell from an
     occupied node towards its free neighbour — positive outside, negative inside, minus ``robot_radius``
     (so ``g ≤ 0`` where the robot's disc would touch an obstacle). With ``outside_is_failure`` the region
-    beyond the grid's ``[lo, hi]`` box counts as occupied too. Returns ``(nx, ny)`` in the grid's dtype.
+    beyond the grid's ``[lo, hi]`` box counts as occupied too. With ``subcells`` ``k`` (odd) ``occupied`` is
+    ``(k·nx, k·ny)``: each node's cell cut into ``k × k`` sub-cells, the node at the centre of the middle one,
+    and the occupied set is the union of the occupied sub-cells' squares. Returns ``(nx, ny)`` in the grid's
+    dtype.
     """
     import cv2  # imported here: only margins need it
 
     occ = occupied.detach().cpu().numpy() if isinstance(occupied, Tensor) else np.asarray(occupied)
     occ = occ.astype(bool)
-    if occ.shape != grid.shape[:2]:
-        raise ValueError(f"occupancy of shape {occ.shape} does not match the grid's {grid.shape[:2]}")
+    k = int(subcells)
+    if k < 1 or k % 2 == 0:
+        raise ValueError(f"subcells must be an odd number >= 1, got {subcells!r}")
+    if occ.shape != (grid.shape[0] * k, grid.shape[1] * k):
+        raise ValueError(f"occupancy of shape {occ.shape} does not match the grid's {grid.shape[:2]}"
+                         + (f" cut into {k}x{k} sub-cells" if k > 1 else ""))
     hx, hy = grid.spacing[:2]
     if not math.isclose(hx, hy, rel_tol=1e-6):
         raise ValueError(f"signed_distance needs square cells, got spacing {hx} x {hy}")
+    hx = hx / k
     free = (~occ).astype(np.uint8)
     big = float(np.hypot(*occ.shape)) * hx
     ipp = cv2.ipp.useIPP()
@@ -209,7 +217,7 @@ def signed_distance(occupied: np.ndarray | Tensor, grid: Grid, robot_radius: flo
                         .astype(np.float64) * hx if (~occ).any() else np.full(occ.shape, big))
     finally:
         cv2.ipp.setUseIPP(ipp)
-    sd = np.where(occ, -(dist_to_free - 0.5 * hx), dist_to_occ - 0.5 * hx)
+    sd = np.where(occ, -(dist_to_free - 0.5 * hx), dist_to_occ - 0.5 * hx)[k // 2::k, k // 2::k]
     if outside_is_failure:
         x = np.linspace(grid.lo[0], grid.hi[0], grid.shape[0])[:, None]
         y = np.linspace(grid.lo[1], grid.hi[1], grid.shape[1])[None, :]

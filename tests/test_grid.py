@@ -135,3 +135,29 @@ def test_shifting_the_whole_grid_is_interpolating_at_the_shifted_nodes(offset):
     assert torch.equal(torch.isfinite(shifted), inside) and inside.any()
     assert inside.all() == (offset[:2] == (0.0, 0.0))
     torch.testing.assert_close(shifted[inside], reference[inside], rtol=0, atol=1e-12)
+
+
+def test_sub_cell_margins_measure_to_the_sub_cells_not_the_cells_they_lie_in():
+    """A wall whose face lies 2 mm past a 5 cm cell boundary: on the map's cells the margin loses the whole
+    cell beyond it; cut into 5x5 sub-cells it loses at most a sub-cell (1 cm), and it never overstates the
+    exact clearance."""
+    h, k, face = 0.05, 5, 1.002
+    grid = Grid([h / 2, h / 2], [2 - h / 2, 1 - h / 2], (40, 20), periodic_dims=())
+
+    def raster(cell):                    # the cells of side `cell` the wall x <= face overlaps (conservative)
+        n = round(2 / cell)
+        left = np.arange(n) * cell
+        return np.repeat((left < face - 1e-12)[:, None], round(1 / cell), axis=1)
+
+    exact = grid.coordinates(0).numpy()[:, None] - face                  # distance to the face, per node column
+    coarse = signed_distance(raster(h), grid, outside_is_failure=False).numpy()
+    fine = signed_distance(raster(h / k), grid, outside_is_failure=False, subcells=k).numpy()
+    free = exact[:, 0] > 0
+    assert (fine[free] <= exact[free] + 1e-6).all() and (coarse[free] <= exact[free] + 1e-6).all()
+    assert np.abs(fine[free] - exact[free]).max() <= h / k + 1e-6
+    assert (exact[free] - coarse[free]).min() >= h - 0.002 - 1e-6         # the next cell, all of it
+    assert np.array_equal(signed_distance(raster(h), grid, subcells=1), signed_distance(raster(h), grid))
+    with pytest.raises(ValueError, match="odd"):
+        signed_distance(raster(h / 2), grid, subcells=2)
+    with pytest.raises(ValueError, match="sub-cells"):
+        signed_distance(raster(h), grid, subcells=5)

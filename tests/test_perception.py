@@ -11,6 +11,7 @@ from safelang.maps import MapSpec, area_ratio, iou
 from safelang.perception.mapping import FloorPlan, OccupancyMapper
 from safelang.perception.predictor import ConstraintPredictor
 from safelang.perception.projection import backproject, box_mask, ground_cells
+from solvers.grid import signed_distance
 
 SPEC = MapSpec((0.0, 0.0), 0.1, (40, 40))       # 4 × 4 m
 
@@ -128,13 +129,14 @@ def test_grounding_ranks_the_intended_objects_first(semantic_detector, query, ex
         assert ranked.index("caution tape") < len(expected)
 
 
-def drive_hallway(region, semantic_detector):
+def drive_hallway(region, semantic_detector, subcells=1, imperfections=None):
     from safelang.sim import SimEnv
 
-    with SimEnv("hallway") as env:
+    extra = {} if imperfections is None else {"imperfections": imperfections}
+    with SimEnv("hallway", **extra) as env:
         truth = env.ground_truth(0.1)
         predictor = ConstraintPredictor(semantic_detector, truth.spec, FloorPlan(truth.physical, truth.spec),
-                                        region=region, tau_dist=3.0)
+                                        region=region, tau_dist=3.0, subcells=subcells)
         predictor.command("Don't drive over the rug")
         objects = [("floor", "")] + [(b.label, b.description) for b in env.scene.objects]
         obs = env.reset(0)
@@ -151,6 +153,26 @@ def test_hallway_rug_is_inferred_by_driving_past_it(semantic_detector):
     assert area_ratio(box_update.semantic, truth.semantic) >= area_ratio(mask_update.semantic, truth.semantic)
     assert np.array_equal(mask_update.failure, mask_update.semantic | truth.physical)
     assert mask_update.detections is not None and "rug" in mask_update.detections.labels
+
+
+def test_sub_cells_keep_the_maps_cells_and_measure_the_margin_to_the_sub_cells(semantic_detector):
+    """With 5x5 sub-cells (the pose off by up to 2 cm, 0.03 rad, as a Kobuki's localiser) the failure set the map,
+    the planner and the metrics see is the cells the projected points lie in, as on the map's own cells, and the
+    margin outside F̂ is the distance to the sub-cells: never below the cells' margin but for that margin's own
+    diagonal excess (the sub-cells lie inside the cells), and above it where a projection ends inside a cell."""
+    from safelang.safety.imperfections import Imperfections
+
+    noisy = Imperfections(pose_error_m=0.02, heading_error_rad=0.03)
+    (cells, _), (fine, truth) = (drive_hallway("mask", semantic_detector, k, noisy) for k in (1, 5))
+    assert fine.detail.shape == (5 * truth.spec.shape[0], 5 * truth.spec.shape[1])
+    assert np.array_equal(fine.failure, cells.failure) and np.array_equal(fine.semantic, cells.semantic)
+    grid = truth.spec.solver_grid(4)
+    m_cells = signed_distance(cells.detail, grid, robot_radius=0.18)
+    m_fine = signed_distance(fine.detail, grid, robot_radius=0.18, subcells=5)
+    free = m_cells > -0.18                                     # nodes outside F̂ (the margin less the radius)
+    # the sub-cells lie in the cells; the cells' margin itself overstates a diagonal distance by up to h(√2 - 1)/2
+    assert (m_fine[free] >= m_cells[free] - 0.1 * (math.sqrt(2) - 1) / 2 - 1e-6).all()
+    assert (m_fine[free] > m_cells[free] + 0.02).sum() > 10    # the rug's projection ends inside its edge cells
 
 
 def test_lifted_and_sized_constraints_change_the_failure_set_at_the_next_observation(semantic_detector):

@@ -23,6 +23,9 @@
 #   the rug and the cabinet; on 5 cm cells the error is 1.4 cm, the level at rest 0.069 m (docs/design.md,
 #   "Imperfect robots"). A value update costs ~8x more (4x the nodes, half the time step).
 # sim.max_time 80: the simulated scenes' 40 s budget is for 1 m/s; the Kobuki drives at half that.
+# perception.subcells 5: the semantic layers on 1 cm sub-cells, the margin measured to them — a projection the pose
+#   error pushes a millimetre past a cell boundary costs a millimetre, not the 5 cm cell (docs/design.md, "Imperfect
+#   robots"); the map, the planner and failure_set.npy keep the 5 cm cells.
 robot:
   v_min: 0.0
   v_max: 0.5
@@ -35,3 +38,4 @@ robot:
   heading_jitter_rad: null
 map: {resolution: 0.05}
 sim: {max_time: 80.0}
+perception: {subcells: 5}

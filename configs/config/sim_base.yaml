@@ -27,6 +27,8 @@ perception:
   period: 0.5                # s between detector requests
   region: mask               # mask (ours, tighter) | box (the paper)
   tau_dist: 3.0              # m: only project pixels this close to the robot
+  subcells: 1                # the semantic layers' sub-cells per map cell a side (odd); the margin is the distance
+                             # to them, the map keeps its cells (base=kobuki: 5)
   box_tau_dist: 2.0          # m: τ_dist for box regions (null: tau_dist). A box's far corners project beside the
                              # object, further the deeper they lie: in the hallway 0.95 m beside the rug at 3 m,
                              # closing both 1.1 m passages to 0.1 m; at 2 m 0.45 m, leaving 0.6 m of the 0.56 m a

@@ -76,6 +76,7 @@ class Episode:
         footprints = self.env.footprints()
         self.truth_check = None if footprints is None else GroundTruthCheck(*footprints, self.radius)
         self.failure = self.predictor.failure.copy()                       # the latest *completed* F̂
+        self.detail = self.predictor.detail.copy()                         # ... on the predictor's sub-cells
         # the nominal planner avoids the inferred failure set or the mapped obstacles only (method.planner_map);
         # planner_map=slam gives safe_lang a language-blind planner, so the filter alone adds the constraints.
         # A filtered planner that plans in the filter's own failure set also knows the published value: it
@@ -303,15 +304,17 @@ class Episode:
         self.goal_reachable = now
 
     # --- the slow parts --------------------------------------------------------------------------------
-    def _margin(self, failure: np.ndarray) -> torch.Tensor:
+    def _margin(self) -> torch.Tensor:
+        """The margin of the latest completed F̂, on the predictor's sub-cells."""
         from solvers.grid import signed_distance
 
-        return signed_distance(failure, self.backend.grid, robot_radius=self.radius)
+        return signed_distance(self.detail, self.backend.grid, robot_radius=self.radius,
+                               subcells=self.predictor.subcells)
 
     def initial_value(self) -> None:
         """The offline BRT of the initial failure set (the paper's S^{†,0}), before t = 0."""
         if self.backend is not None:
-            report = self.backend.update(self._margin(self.failure))
+            report = self.backend.update(self._margin())
             self.log["brt_update_s"].append(report.seconds)
             if self._value_aware and report.ok:
                 self._value_published(*self._plans(self.backend.values, self.env.goal))
@@ -320,7 +323,7 @@ class Episode:
         """Ask for the value of the latest F̂; meanwhile the queries respect it (``backend.expect``)."""
         if self.backend is None:
             return
-        margin = self._margin(self.failure)
+        margin = self._margin()
         self.backend.expect(margin)
         if self.brt_worker.busy:
             self.brt_pending = True
@@ -352,9 +355,9 @@ class Episode:
                     writer.image("camera/detections", detections_image(self._perceived.rgb, update.detections), step)
                 if update.changed is not None:
                     changed = int((update.failure != self.failure).sum())
-                    if (self.failure & ~update.failure).any():      # F̂ shrank: the value's cells are stale
+                    if (self.detail & ~update.detail).any():        # F̂ shrank: the value's cells are stale
                         self._safe_headings = None
-                    self.failure = update.failure.copy()
+                    self.failure, self.detail = update.failure.copy(), update.detail.copy()
                     self._failure_times.append(t)
                     writer.scalar("update/changed_cells", changed, step)
                     writer.image("map/failure_set", map_image(self.spec, [(self.failure, (60, 60, 220))]), step)
@@ -573,6 +576,8 @@ class Episode:
         active = np.array([r["filter_active"] for r in rows], dtype=bool)
         theta = rows[-1]["theta"] if rows else 0.0
         np.save(self.out / "failure_set.npy", self.failure)
+        if self.predictor.subcells > 1:          # what the margin was measured to (the map cells' sub-cells)
+            np.save(self.out / "failure_detail.npy", self.detail)
         truth = self.truth
         semantic = self.semantic_truth(rows[-1]["t"] if rows else 0.0)
         plot_run(self.out / "plot.png", self.spec, self.predictor.physical_source.occupied if truth is None else truth.physical,
