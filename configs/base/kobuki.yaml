@@ -26,6 +26,12 @@
 # perception.subcells 5: the semantic layers on 1 cm sub-cells, the margin measured to them — a projection the pose
 #   error pushes a millimetre past a cell boundary costs a millimetre, not the 5 cm cell (docs/design.md, "Imperfect
 #   robots"); the map, the planner and failure_set.npy keep the 5 cm cells.
+# perception.tau_dist 6: masks projected up to 6 m (3 m for the ideal robot), so the whole rug is in F̂ from the
+#   first views and the value the planner routes and shapes its approach with knows the far corner before the
+#   robot is near it. The Kobuki cannot back out of a passage its filter will not let it through (v >= 0: it
+#   stops, safe and frozen); seen from 3 m, the hallway's rug left two of Table I's five seeds frozen in the gap
+#   by its far corner, seen from 6 m none (seeds 5-7: two of three reach; README "Table I's mask seeds with the
+#   Kobuki"). config=hardware keeps 3 m: a real depth camera's error grows with the square of the range.
 robot:
   v_min: 0.0
   v_max: 0.5
@@ -38,4 +44,4 @@ robot:
   heading_jitter_rad: null
 map: {resolution: 0.05}
 sim: {max_time: 80.0}
-perception: {subcells: 5}
+perception: {subcells: 5, tau_dist: 6.0}
