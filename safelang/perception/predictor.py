@@ -148,7 +148,9 @@ class ConstraintPredictor:
         points = backproject(obs.depth, obs.intrinsics, obs.world_from_camera, region)
         return ground_cells(points, self.detail_spec, obs.pose, self.tau_dist, self.floor_band)
 
-    def margin(self, grid: Grid, robot_radius: float) -> Tensor:
+    def margin(self, grid: Grid, robot_radius: float, detail: np.ndarray | None = None) -> Tensor:
         """The solver's margin ``g`` on ``grid`` (one node per map cell, :meth:`MapSpec.solver_grid`): the
-        distance to the sub-cells of F̂ (:attr:`detail`)."""
-        return signed_distance(self.detail, grid, robot_radius=robot_radius, subcells=self.subcells)
+        distance to the sub-cells of F̂ — ``detail`` (a :attr:`PredictorUpdate.detail` the caller kept) or the
+        latest (:attr:`detail`)."""
+        detail = self.detail if detail is None else detail
+        return signed_distance(detail, grid, robot_radius=robot_radius, subcells=self.subcells)

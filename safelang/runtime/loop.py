@@ -305,11 +305,8 @@ class Episode:
 
     # --- the slow parts --------------------------------------------------------------------------------
     def _margin(self) -> torch.Tensor:
-        """The margin of the latest completed F̂, on the predictor's sub-cells."""
-        from solvers.grid import signed_distance
-
-        return signed_distance(self.detail, self.backend.grid, robot_radius=self.radius,
-                               subcells=self.predictor.subcells)
+        """The margin of the latest completed F̂ (not the predictor's newest, which its worker may be updating)."""
+        return self.predictor.margin(self.backend.grid, self.radius, self.detail)
 
     def initial_value(self) -> None:
         """The offline BRT of the initial failure set (the paper's S^{†,0}), before t = 0."""
