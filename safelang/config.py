@@ -107,7 +107,8 @@ SCHEMA: dict[str, Rule] = {
     "env.name": choice(ex.ENVS), "env.path": Rule("text", optional=True, required=False),
     **{f"env.topics.{name}": Rule("text", optional=name in ("segmentation", "map"), required=False) for name in (
         "rgb", "depth", "camera_info", "segmentation", "pose", "map", "language", "goal", "cmd_vel", "nominal",
-        "failure_set", "value_slice", "filter_state")},
+        "failure_set", "value_slice", "filter_state", "nominal_in")},
+    "env.nominal_type": choice(("Twist", "TwistStamped"), required=False),
     "env.node": Rule("text", required=False), "env.pose_source": choice(("odometry", "pose_with_covariance", "tf"), required=False),
     "env.frames.map": Rule("text", required=False), "env.frames.base": Rule("text", required=False),
     "env.frames.camera": Rule("text", optional=True, required=False),
@@ -144,7 +145,7 @@ SCHEMA: dict[str, Rule] = {
     "latency.timeout": positive(optional=True),
     "filter.mode": choice(MODES), "filter.level": Rule("level"), "filter.reserve": number(0, required=False),
     "filter.substeps": integer(2, required=False), "filter.candidates": integer(2, required=False),
-    "planner.name": Rule("text", required=False), "planner.num_samples": integer(1), "planner.horizon": integer(1), "planner.temperature": positive(),
+    "planner.name": choice(ex.PLANNERS, required=False), "planner.max_age_s": positive(required=False), "planner.num_samples": integer(1), "planner.horizon": integer(1), "planner.temperature": positive(),
     "planner.control_cost": number(0), "planner.noise_sigma": Rule("pair", 0, strict=True),
     "planner.noise_mu": Rule("pair", optional=True), "planner.smoothing": Rule("numbers", optional=True),
     "planner.cost": Rule("costs"), "planner.avoid_value_unsafe": FLAG,
@@ -323,8 +324,11 @@ def validate(cfg: Mapping[str, Any]) -> None:
         _check(cfg, key, rule, value)
     if _get(cfg, "env.name") == "sequence":
         _sequence(cfg)
-    if _get(cfg, "env.name") == "ros":
+    if _get(cfg, "env.name") in ("ros", "ros2"):
         _ros(cfg)
+    elif ex.external_planner(cfg):
+        raise ConfigError(f"planner=external takes the nominal from a ROS topic: use it with env=ros or env=ros2 "
+                          f"(env={_get(cfg, 'env.name')})")
     r = _get(cfg, "robot")
     if not r["v_min"] <= r["v_max"]:
         raise ConfigError(f"robot.v_min={r['v_min']} exceeds robot.v_max={r['v_max']}")
@@ -394,18 +398,26 @@ def _transform(key: str, value) -> None:
 
 
 def _ros(cfg) -> None:
-    from safelang.ros import RosUnavailableError, require_ros
+    from safelang.ros import RosUnavailableError, require
 
-    try:
-        require_ros()
-    except RosUnavailableError as e:
-        raise ConfigError(str(e)) from None
     e = _get(cfg, "env")
+    name = e["name"]
     if not isinstance(e.get("topics"), Mapping):
-        raise ConfigError("env.name=ros: the robot's topics, frames and fault bounds come with the group: use env=ros")
+        raise ConfigError(f"env.name={name}: the robot's topics, frames and fault bounds come with the group: "
+                          f"use env={name}")
+    try:
+        require(2 if name == "ros2" else 1)
+    except RosUnavailableError as err:
+        raise ConfigError(str(err)) from None
     if (e.get("map_region") or {}).get("size") is None and not e["topics"].get("map"):
-        raise ConfigError("env=ros: the solved map needs env.map_region.size=[W,H] (and .origin) or an OccupancyGrid "
-                          "topic env.topics.map=/map")
+        raise ConfigError(f"env={name}: the solved map needs env.map_region.size=[W,H] (and .origin) or an "
+                          f"OccupancyGrid topic env.topics.map=/map")
+    if name == "ros2" and e.get("pose_source") == "tf":
+        raise ConfigError("env=ros2: env.pose_source=tf needs tf2, which ROS 2's wheels do not carry: use odometry "
+                          "or pose_with_covariance")
+    if name == "ros2" and e.get("base_from_camera") is None and not e.get("ground_truth") and ex.perceives(cfg):
+        raise ConfigError("env=ros2: the camera mount needs env.base_from_camera=[[...4x4...]] (the camera optical "
+                          "frame in the base frame; ROS 2's wheels carry no tf2 to read it from)")
     if _get(cfg, "sim.disturbance") != "none":
         raise ConfigError(f"sim.disturbance={_get(cfg, 'sim.disturbance')!r}: on a robot the world disturbs; "
                           f"use sim.disturbance=none")

@@ -2,8 +2,8 @@
 
 Three environments implement it: :class:`safelang.sim.SimEnv` (MuJoCo, closed loop: actions move the robot),
 :class:`safelang.sequence.SequenceEnv` (a recorded RGB-D sequence or rosbag replayed open-loop: poses come from
-the file, actions are logged, not applied) and :class:`safelang.ros.env.RosEnv` (a robot over ROS 1, on the
-wall clock). :class:`EnvBase` holds what only a live robot needs, as no-ops, for the other two.
+the file, actions are logged, not applied) and :class:`safelang.ros.env.RosEnv` (a robot over ROS 1 or ROS 2,
+on the wall clock). :class:`EnvBase` holds what only a live robot needs, as no-ops, for the other two.
 """
 from __future__ import annotations
 
@@ -98,6 +98,9 @@ class Env(Protocol):
         ``label`` and ``name`` (:class:`~safelang.sim.scenes.Box`); ``None`` where the environment knows none."""
     def take_commands(self) -> list[str]:
         """Language commands that arrived since the last call (a robot's language topic), in order."""
+    def nominal(self) -> tuple[np.ndarray, float] | None:
+        """The latest nominal action ``(v, ω)`` from outside and its age [s] (filter-only mode,
+        ``planner=external``), or ``None`` where none has arrived or the environment has no such source."""
     def report(self, row: dict, failure: np.ndarray, value_slice: Callable[[], np.ndarray | None]) -> None:
         """The loop's step ``row`` (trajectory.csv's fields), the inferred F̂ ``(W, H)`` and a call giving the
         value's unsafe slice at the robot's heading, for an environment that publishes them."""
@@ -120,6 +123,10 @@ class EnvBase:
 
     def take_commands(self) -> list[str]:
         return []
+
+    def nominal(self) -> tuple[np.ndarray, float] | None:
+        """No nominal from outside."""
+        return None
 
     def report(self, row: dict, failure: np.ndarray, value_slice: Callable[[], np.ndarray | None]) -> None:
         """Nothing to publish."""

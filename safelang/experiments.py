@@ -43,7 +43,8 @@ if TYPE_CHECKING:
     from solvers.heading_geodesic import HeadingCostMap
 
 PLANNER_MAPS = ("inferred", "slam")
-ENVS = ("sim", "sequence", "ros")
+ENVS = ("sim", "sequence", "ros", "ros2")
+PLANNERS = ("mppi", "paper", "external")
 BACKENDS = ("grid", "neural")
 DETECTORS = ("semantic", "owlv2")
 MAPPINGS = ("floor_plan", "depth")
@@ -103,13 +104,17 @@ def make_env(cfg) -> Env:
     """The configured :class:`~safelang.env.Env`: ``env=sim`` (MuJoCo on ``scene``), ``env=sequence`` (the
     recording or rosbag in ``env.path``) or ``env=ros`` (a robot behind ROS 1 topics)."""
     r, s, e = cfg["robot"], cfg["sim"], cfg["env"]
-    if e["name"] == "ros":
+    if e["name"] in ("ros", "ros2"):
         from safelang.ros.env import RosEnv, RosSettings
         from safelang.sim.scenes import load_scene
 
-        return RosEnv(RosSettings.of(e), dt=s["dt"], resolution=cfg["map"]["resolution"],
+        settings = RosSettings.of(e)
+        if settings.version == 2 and settings.base_from_camera is None and e.get("ground_truth"):
+            settings.base_from_camera = sim_camera_mount(cfg).tolist()      # no tf over ROS 2's wheels
+        return RosEnv(settings, dt=s["dt"], resolution=cfg["map"]["resolution"],
                       v_bounds=(r["v_min"], r["v_max"]), w_max=r["w_max"], radius=robot_radius(cfg),
-                      images=perceives(cfg), scene=load_scene(cfg["scene"]) if e.get("ground_truth") else None)
+                      images=perceives(cfg), scene=load_scene(cfg["scene"]) if e.get("ground_truth") else None,
+                      external=external_planner(cfg))
     if e["name"] == "sequence":
         from safelang.sequence import SequenceEnv
         from safelang.sequence.bags import is_bag, sequence_from_bag
@@ -208,9 +213,28 @@ def inflated(occupied: np.ndarray, spec: MapSpec, radius: float) -> np.ndarray:
     return cv2.dilate(occupied.astype(np.uint8), disk).astype(np.float32)
 
 
-def make_planner(cfg) -> MPPI:
-    """The MPPI planner; its goal and map come with each call (:func:`plan_context`)."""
+def sim_camera_mount(cfg) -> np.ndarray:
+    """``(4, 4)`` the simulated robot's camera (optical frame) in its base frame, from the robot description and
+    ``sim.tilt`` — what ``python -m safelang.ros_sim`` puts on tf over ROS 1."""
+    from safelang.sim.robot import world_from_camera
+
+    return world_from_camera(torch.zeros(3), 0.0, float(cfg["sim"]["tilt"])).numpy()
+
+
+def external_planner(cfg) -> bool:
+    """Filter-only mode: the nominal comes from outside (``planner=external``)."""
+    return cfg["planner"].get("name") == "external"
+
+
+def make_planner(cfg, env: Env | None = None):
+    """The MPPI planner (its goal and map come with each call: :func:`plan_context`), or with
+    ``planner=external`` the nominal of ``env`` (:class:`~safelang.nominal.ExternalPlanner`)."""
     pc, r = cfg["planner"], cfg["robot"]
+    if external_planner(cfg):
+        from safelang.nominal import ExternalPlanner
+
+        return ExternalPlanner(env.nominal, (r["v_min"], r["v_max"]), r["w_max"], pc.get("max_age_s", 0.5),
+                               topic=cfg["env"].get("topics", {}).get("nominal_in", ""))
     dyn = Unicycle3D(r["v_min"], r["v_max"], r["w_max"], 0.0)
     return MPPI(dyn, build_cost(dict(pc["cost"])), num_samples=pc["num_samples"], horizon=pc["horizon"],
                 dt=cfg["sim"]["dt"], noise_sigma=tuple(pc["noise_sigma"]), temperature=pc["temperature"],
@@ -461,7 +485,7 @@ def assemble(cfg, env: Env | None = None) -> Parts:
     backend = make_backend(cfg, env.spec) if m.filtered or cfg["sim"]["disturbance"] == "adversarial" else None
     lat = cfg["latency"]
     clock = "realtime" if env.live else lat["clock"]
-    return Parts(env=env, method=m, predictor=make_predictor(cfg, env, m), planner=make_planner(cfg), backend=backend,
+    return Parts(env=env, method=m, predictor=make_predictor(cfg, env, m), planner=make_planner(cfg, env), backend=backend,
                  filter=make_filter(cfg, backend) if m.filtered else None,
                  detector_worker=Worker("detector", clock, lat["detector"], lat.get("timeout")),
                  brt_worker=Worker("brt", clock, lat["brt"], lat.get("timeout")))

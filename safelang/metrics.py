@@ -71,7 +71,8 @@ def summarize(rows: list[dict], goal, reached: bool, time_to_goal: float | None,
     distance to the goal over the executed trajectory, ∞ on a collision, as the paper reports it; the finite
     mean stays in ``mean_distance_to_goal``), abides / collided, how long and how deep the robot was inside
     F* (``None`` when the environment knows no ground truth: rows with ``in_semantic`` ``None``), and the
-    share of steps where the filter overrode the planner (``None`` for unfiltered methods)."""
+    share of steps where the filter overrode the planner (``None`` for unfiltered methods). Without a ``goal``
+    (filter-only mode) the goal's metrics are ``None``."""
     if not rows:
         return {"reached_goal": False, "time_to_goal_s": None, "cost_to_goal": None, "mean_distance_to_goal": None,
                 "abides": True, "collided": False, "time_in_failure_s": 0.0, "max_depth_m": 0.0,
@@ -81,11 +82,11 @@ def summarize(rows: list[dict], goal, reached: bool, time_to_goal: float | None,
     known = all(r["in_semantic"] is not None and r["in_collision"] is not None for r in rows)
     inside = [bool(r["in_semantic"] or r["in_collision"]) for r in rows]
     collided = any(r["in_collision"] for r in rows) if known else None
-    mean_distance = float(np.linalg.norm(xy - np.asarray(goal), axis=1).mean())
+    mean_distance = None if goal is None else float(np.linalg.norm(xy - np.asarray(goal), axis=1).mean())
     return {
         "reached_goal": bool(reached),
         "time_to_goal_s": time_to_goal,
-        "cost_to_goal": float("inf") if collided else mean_distance,
+        "cost_to_goal": None if goal is None else float("inf") if collided else mean_distance,
         "mean_distance_to_goal": mean_distance,
         "abides": not any(inside) if known else None,
         "collided": collided,

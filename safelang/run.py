@@ -92,9 +92,10 @@ def main(cfg: DictConfig) -> None:
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2) from None
-    filt = results["filter_active_frac"]
+    filt, cost = results["filter_active_frac"], results["cost_to_goal"]
     print(f"{results['scene']} / {results['method']} (seed {results['seed']}): reached_goal={results['reached_goal']} "
-          f"abides={results['abides']} collided={results['collided']} cost_to_goal={results['cost_to_goal']:.2f} "
+          f"abides={results['abides']} collided={results['collided']} "
+          f"cost_to_goal={'n/a' if cost is None else f'{cost:.2f}'} "
           f"filter_active={'n/a' if filt is None else f'{100 * filt:.1f}%'} -> {out}")
 
 

@@ -126,7 +126,8 @@ def plot_run(path: Path, spec, truth_physical, truth_semantic, inferred, brt_sli
         ax.plot(traj[k - 1:k + 1, 0], traj[k - 1:k + 1, 1], color="darkorange" if active[k] else "green", lw=2)
     if len(traj):
         ax.plot(*traj[0], "o", color="darkgreen", ms=7)
-    ax.plot(*goal, "*", color="navy", ms=14)
+    if goal is not None:
+        ax.plot(*goal, "*", color="navy", ms=14)
     bar_y = y0 + 0.25
     ax.plot([x1 - 1.3, x1 - 0.3], [bar_y, bar_y], color="black", lw=3)
     ax.text(x1 - 0.8, bar_y + 0.1, "1 m", ha="center", va="bottom", fontsize=8)
@@ -137,8 +138,9 @@ def plot_run(path: Path, spec, truth_physical, truth_semantic, inferred, brt_sli
                Patch(facecolor=colours[2], edgecolor=(0.85, 0.1, 0.1), label="inferred F̂"),
                Patch(color=colours[0], label="BRT slice (final θ)"), Line2D([], [], color="green", lw=2, label="trajectory"),
                Line2D([], [], color="darkorange", lw=2, label="filter active"),
-               Line2D([], [], marker="o", color="darkgreen", ls="", label="start"),
-               Line2D([], [], marker="*", color="navy", ls="", ms=10, label="goal")]
+               Line2D([], [], marker="o", color="darkgreen", ls="", label="start")]
+    if goal is not None:
+        handles.append(Line2D([], [], marker="*", color="navy", ls="", ms=10, label="goal"))
     ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=4, fontsize=7, frameon=False)
     fig.savefig(path, bbox_inches="tight")
     plt.close(fig)

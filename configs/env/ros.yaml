@@ -1,5 +1,5 @@
 # a robot over ROS 1 (safelang/ros/env.py), on the wall clock: `python -m safelang.run config=hardware env=ros
-# detector=owlv2`. The master is the one ROS_MASTER_URI names. Value and detector updates run beside the
+# detector=owlv2 env.topics.map=/map` (env=ros2: the same node over ROS 2). The master is the one ROS_MASTER_URI names. Value and detector updates run beside the
 # control loop (latency.clock is realtime whatever the config says); the robot is sent the stop whenever the
 # data is stale or broken (faults).
 name: ros
@@ -12,15 +12,17 @@ topics:                      # the defaults are the paper's code's names
   pose: /odom                # nav_msgs/Odometry | geometry_msgs/PoseWithCovarianceStamped (pose_source)
   map: null                  # nav_msgs/OccupancyGrid, e.g. /map (RTAB-Map, map_server), read at start-up; unknown is failure
   language: /language_constraint   # std_msgs/String: each message one command, given when it arrives
-  goal: /goal                # geometry_msgs/PoseStamped
+  goal: /goal                # geometry_msgs/PoseStamped (not with planner=external)
+  nominal_in: /cmd_vel_nav   # planner=external: the nominal from the robot's planner or a joystick (nominal_type)
   cmd_vel: /cmd_vel          # geometry_msgs/Twist, published at the control rate (1 / sim.dt)
   nominal: /safelang/nominal_cmd_vel       # geometry_msgs/Twist: the planner's action before the filter
   failure_set: /safelang/failure_set       # nav_msgs/OccupancyGrid: the inferred F̂
   value_slice: /safelang/value_slice       # nav_msgs/OccupancyGrid: the value's unsafe set at the robot's heading
   filter_state: /safelang/filter_state     # std_msgs/String, JSON: active, value, value_staleness_s, fault
-pose_source: odometry        # odometry | pose_with_covariance | tf (frames.map -> frames.base)
+nominal_type: Twist          # planner=external: geometry_msgs/Twist | TwistStamped (Nav2 with enable_stamped_cmd_vel)
+pose_source: odometry        # odometry | pose_with_covariance | tf (frames.map -> frames.base; ROS 1 only)
 frames: {map: map, base: base_link, camera: null}    # camera null: the colour image's frame_id
-base_from_camera: null       # 4x4 camera optical frame in the base frame; null: from tf (frames.base -> camera)
+base_from_camera: null       # 4x4 camera optical frame in the base frame; null: from tf (frames.base -> camera; ROS 1)
 map_region: {origin: null, size: null}   # [x, y] and [w, h] m of the solved map; size null: the OccupancyGrid's extent
 goal: null                   # [x, y] m; null: wait for the goal topic
 faults:

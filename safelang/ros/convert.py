@@ -1,11 +1,15 @@
-"""ROS 1 messages ↔ the arrays safelang computes with (REP 103 axes, REP 118 depth images).
+"""ROS messages ↔ the arrays safelang computes with (REP 103 axes, REP 118 depth images), for ROS 1 and ROS 2 alike
+(and for the ``rosbags`` library's messages of either).
 
-Readers raise :class:`MessageError` (a ``ValueError``, one line) on a message they cannot trust — an
+Readers read messages by their fields only, whichever version's classes they are (``CameraInfo.K`` in ROS 1,
+``.k`` in ROS 2; stamps with ``to_sec()`` or ``sec``/``nanosec``). Writers build the classes of the message
+packages this process imported (one ROS version per process, :mod:`safelang.ros`). Readers raise :class:`MessageError` (a ``ValueError``, one line) on a message they cannot trust — an
 unsupported encoding, a buffer that does not match the declared size, a non-finite pose — so the node can fail
-closed; writers build the messages the node and the simulator publish. Messages are read by their fields only.
+closed; writers build the messages the node and the simulator publish.
 """
 from __future__ import annotations
 
+from array import array as typed_array
 import math
 
 import numpy as np
@@ -19,6 +23,18 @@ OCCUPIED_AT = 50                 # nav_msgs/OccupancyGrid: 0-100 occupancy proba
 
 class MessageError(ValueError):
     """A message that does not parse (its reason in one line)."""
+
+
+def seconds(stamp) -> float:
+    """A stamp [s]: ROS 1's ``rospy.Time`` or ROS 2's ``builtin_interfaces/Time`` (also ``rosbags``' messages)."""
+    if hasattr(stamp, "to_sec"):
+        return float(stamp.to_sec())
+    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
+
+
+def _is_ros2(cls) -> bool:
+    """Whether ``cls`` is a ROS 2 (rosidl) message class."""
+    return hasattr(cls, "get_fields_and_field_types")
 
 
 def _buffer(msg, channels: int, itemsize: int) -> np.ndarray:
@@ -68,7 +84,7 @@ def label_image(msg) -> np.ndarray:
 
 def intrinsics(msg) -> tuple[np.ndarray, tuple[int, int]]:
     """A ``sensor_msgs/CameraInfo`` → its ``(3, 3)`` matrix K and ``(width, height)``."""
-    k = np.asarray(msg.K, dtype=np.float64).reshape(-1)
+    k = np.asarray(msg.K if hasattr(msg, "K") else msg.k, dtype=np.float64).reshape(-1)
     if k.shape != (9,) or not np.isfinite(k).all() or k[0] <= 0 or k[4] <= 0:
         raise MessageError(f"camera_info K={list(k)}: needs fx, fy > 0, all finite")
     return k.reshape(3, 3), (int(msg.width), int(msg.height))
@@ -143,8 +159,9 @@ def image_message(array: np.ndarray, encoding: str, stamp, frame: str):
     if encoding == "bgr8":
         a = np.ascontiguousarray(a[..., ::-1])
     h, w = a.shape[:2]
+    data = typed_array("B", a.tobytes()) if _is_ros2(Image) else a.tobytes()   # rclpy's fast path for uint8[]
     return Image(header=header(stamp, frame), height=h, width=w, encoding=encoding, is_bigendian=0,
-                 step=a.strides[0], data=a.tobytes())
+                 step=a.strides[0], data=data)
 
 
 def camera_info_message(k: np.ndarray, size: tuple[int, int], stamp, frame: str):
@@ -154,8 +171,11 @@ def camera_info_message(k: np.ndarray, size: tuple[int, int], stamp, frame: str)
     k = np.asarray(k, dtype=np.float64)
     p = np.zeros((3, 4))
     p[:, :3] = k
+    fields = {"D": [0.0] * 5, "K": k.reshape(-1).tolist(), "R": np.eye(3).reshape(-1).tolist(), "P": p.reshape(-1).tolist()}
+    if _is_ros2(CameraInfo):                    # ROS 2 spells them in lower case
+        fields = {name.lower(): value for name, value in fields.items()}
     return CameraInfo(header=header(stamp, frame), width=int(size[0]), height=int(size[1]), distortion_model="plumb_bob",
-                      D=[0.0] * 5, K=k.reshape(-1).tolist(), R=np.eye(3).reshape(-1).tolist(), P=p.reshape(-1).tolist())
+                      **fields)
 
 
 def pose_message(xyt, z: float = 0.0):
@@ -163,14 +183,35 @@ def pose_message(xyt, z: float = 0.0):
     from geometry_msgs.msg import Point, Pose, Quaternion
 
     x, y, th = (float(v) for v in xyt)
-    return Pose(position=Point(x, y, z), orientation=Quaternion(0.0, 0.0, math.sin(th / 2), math.cos(th / 2)))
+    return Pose(position=Point(x=x, y=y, z=float(z)),
+                orientation=Quaternion(x=0.0, y=0.0, z=math.sin(th / 2), w=math.cos(th / 2)))
 
 
 def twist(v: float, w: float):
     """A ``geometry_msgs/Twist``: forward speed ``v`` [m/s], turn rate ``w`` [rad/s]."""
     from geometry_msgs.msg import Twist, Vector3
 
-    return Twist(linear=Vector3(float(v), 0.0, 0.0), angular=Vector3(0.0, 0.0, float(w)))
+    return Twist(linear=Vector3(x=float(v), y=0.0, z=0.0), angular=Vector3(x=0.0, y=0.0, z=float(w)))
+
+
+def twist_of(msg) -> tuple[float, float]:
+    """``(v, ω)`` of a ``geometry_msgs/Twist`` or ``TwistStamped`` (its forward speed and turn rate)."""
+    t = msg.twist if hasattr(msg, "twist") else msg
+    return float(t.linear.x), float(t.angular.z)
+
+
+def transform_message(msg, parent: str, child: str, matrix: np.ndarray, stamp):
+    """``child``'s ``(4, 4)`` pose in ``parent`` → a ``geometry_msgs/TransformStamped`` (``msg``: the message
+    classes, :attr:`~safelang.ros.transport.Transport.msg`)."""
+    from safelang.sequence.tum import quaternion_from_matrix
+
+    m = msg.TransformStamped()
+    m.header = header(stamp, parent)
+    m.child_frame_id = child
+    t, q = m.transform.translation, m.transform.rotation
+    t.x, t.y, t.z = (float(v) for v in matrix[:3, 3])
+    q.x, q.y, q.z, q.w = (float(v) for v in quaternion_from_matrix(matrix[:3, :3]))
+    return m
 
 
 def grid_message(cells: np.ndarray, spec: MapSpec, stamp, frame: str):
@@ -181,4 +222,5 @@ def grid_message(cells: np.ndarray, spec: MapSpec, stamp, frame: str):
     values = np.where(cells, 100, 0) if cells.dtype == bool else cells
     info = MapMetaData(map_load_time=stamp, resolution=float(spec.resolution), width=int(spec.shape[0]),
                        height=int(spec.shape[1]), origin=pose_message((spec.origin[0], spec.origin[1], 0.0)))
-    return OccupancyGrid(header=header(stamp, frame), info=info, data=values.astype(np.int8).T.reshape(-1).tolist())
+    data = typed_array("b", values.astype(np.int8).T.tobytes())
+    return OccupancyGrid(header=header(stamp, frame), info=info, data=data if _is_ros2(OccupancyGrid) else data.tolist())

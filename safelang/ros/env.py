@@ -1,20 +1,24 @@
-"""A robot over ROS 1 as an :class:`~safelang.env.Env` (``env=ros``; the topics of ``configs/env/ros.yaml``).
+"""A robot over ROS as an :class:`~safelang.env.Env` (``env=ros`` over ROS 1, ``env=ros2`` over ROS 2; the topics of
+``configs/env/ros.yaml``). The node is written once; :mod:`safelang.ros.ros1` and :mod:`safelang.ros.ros2` only
+subscribe, publish, keep the clock and shut down.
 
 It subscribes to colour and aligned depth (``sensor_msgs/Image``), ``sensor_msgs/CameraInfo``, the robot's pose
-(``nav_msgs/Odometry``, ``geometry_msgs/PoseWithCovarianceStamped`` or tf ``map → base_link``), an optional
-``nav_msgs/OccupancyGrid`` (the physical map, read at start-up: unknown is failure), language commands
-(``std_msgs/String``, one command per message) and the goal (``geometry_msgs/PoseStamped``); it publishes the
-action it is given on ``cmd_vel`` (``geometry_msgs/Twist``) once per control period, and what the loop reports:
-the nominal action, F̂ and the value's unsafe slice at the robot's heading (``nav_msgs/OccupancyGrid``) and the
-filter's state (``std_msgs/String``, JSON).
+(``nav_msgs/Odometry``, ``geometry_msgs/PoseWithCovarianceStamped`` or, over ROS 1, tf ``map → base_link``), an
+optional ``nav_msgs/OccupancyGrid`` (the physical map, read at start-up: unknown is failure), language commands
+(``std_msgs/String``, one command per message), the goal (``geometry_msgs/PoseStamped``) and, in filter-only mode
+(``planner=external``), the nominal action (``geometry_msgs/Twist`` or ``TwistStamped`` on
+``env.topics.nominal_in``) instead of the goal; it publishes the action it is given on ``cmd_vel``
+(``geometry_msgs/Twist``) once per control period, and what the loop reports: the nominal action, F̂ and the
+value's unsafe slice at the robot's heading (``nav_msgs/OccupancyGrid``) and the filter's state
+(``std_msgs/String``, JSON).
 
 Safety fails closed. Whenever the data the filter relies on is not fresh and sound — no pose for longer than
 ``faults.max_pose_age``, a pose that jumps, images that stop or do not parse, a non-finite or malformed message —
 :meth:`step` sends the admissible action nearest standstill instead of the filter's and :attr:`fault` says
 why; it resumes by itself when the data is fresh again. A watchdog thread sends the same stop whenever the loop
 has sent nothing for ``faults.command_timeout`` (starting up, before the first value; a stalled loop). A dying
-master: the stop, then :class:`ConnectionError` (the loop writes its results and ends); Ctrl-C and every other
-end leave a stop as the last message on ``cmd_vel``.
+ROS 1 master: the stop, then :class:`ConnectionError` (the loop writes its results and ends); Ctrl-C and every
+other end leave a stop as the last message on ``cmd_vel``.
 
 Time is the wall clock: :attr:`t` is the control tick since :meth:`reset` times ``dt``; :meth:`step` returns at
 the next tick (ticks the loop overran are skipped, not replayed).
@@ -24,7 +28,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import signal
 import threading
 import time
 from collections import deque
@@ -35,13 +38,16 @@ import numpy as np
 
 from safelang.env import EnvBase, GroundTruth, Observation
 from safelang.maps import MapSpec, rasterize
-from safelang.ros import require_ros
 from safelang.ros import convert as cv
+from safelang.ros import transport as connect
+from safelang.sequence.tum import MAX_ASSOCIATION_S
 from safelang.sim.scenes import Scene, disc_overlaps
 
 log = logging.getLogger(__name__)
 
 POSE_SOURCES = ("odometry", "pose_with_covariance", "tf")
+IMAGES_KEPT = 4                   # of each image stream, to pair colour, depth and segmentation by stamp
+NOMINAL_TYPES = ("Twist", "TwistStamped")
 
 
 @dataclass
@@ -49,6 +55,7 @@ class RosSettings:
     """``env.*`` of ``configs/env/ros.yaml`` (topic names, frames, fault bounds; see that file)."""
 
     topics: dict
+    name: str = "ros"
     pose_source: str = "odometry"
     frames: dict = field(default_factory=lambda: {"map": "map", "base": "base_link", "camera": None})
     base_from_camera: list | None = None
@@ -58,6 +65,12 @@ class RosSettings:
     maps_period: float = 1.0
     node: str = "safelang"
     ground_truth: bool = False
+    nominal_type: str = "Twist"
+
+    @property
+    def version(self) -> int:
+        """The ROS version: 2 for ``env=ros2`` / ``env=ros2_sim``, else 1."""
+        return 2 if self.name == "ros2" else 1
 
     @staticmethod
     def of(env_cfg: dict) -> "RosSettings":
@@ -84,6 +97,8 @@ class RosEnv(EnvBase):
             are a fault.
         scene: the scene the robot is known to be in (a simulator behind ROS): F*, footprints and the
             segmentation's object names come from it; ``None`` on a robot.
+        external: filter-only mode (``planner=external``): the nominal action arrives on
+            ``topics.nominal_in`` (:meth:`nominal`) and no goal is needed.
     """
 
     closed_loop = True
@@ -91,11 +106,13 @@ class RosEnv(EnvBase):
     done = False
 
     def __init__(self, settings: RosSettings, dt: float, resolution: float, v_bounds: tuple[float, float],
-                 w_max: float, radius: float, images: bool = True, scene: Scene | None = None) -> None:
-        rospy = require_ros()
+                 w_max: float, radius: float, images: bool = True, scene: Scene | None = None,
+                 external: bool = False) -> None:
         if settings.pose_source not in POSE_SOURCES:
             raise ValueError(f"env.pose_source={settings.pose_source!r}: choose from {', '.join(POSE_SOURCES)}")
-        self.rospy, self.settings, self.dt, self.radius = rospy, settings, float(dt), float(radius)
+        if settings.nominal_type not in NOMINAL_TYPES:
+            raise ValueError(f"env.nominal_type={settings.nominal_type!r}: choose from {', '.join(NOMINAL_TYPES)}")
+        self.settings, self.dt, self.radius, self.external = settings, float(dt), float(radius), bool(external)
         self.resolution = float(resolution)
         self.v_bounds, self.w_max, self.needs_images, self.scene = tuple(v_bounds), float(w_max), images, scene
         self.stop_action = np.array([float(np.clip(0.0, *self.v_bounds)), 0.0])
@@ -103,10 +120,11 @@ class RosEnv(EnvBase):
         self.objects = [] if scene is None else [("floor", "")] + [(b.label, b.description) for b in scene.objects]
         self._lock = threading.Lock()
         self._poses: deque = deque(maxlen=200)              # (stamp [s], received [wall s], pose (3,))
-        self._images: dict[str, tuple] = {}                 # topic kind -> (stamp, received, array)
+        self._images: dict[str, deque] = {}                 # topic kind -> its latest (stamp, received, array)
         self._rejected: dict[str, str] = {}                 # stream -> why its latest message was refused
         self._jump_at: float | None = None                  # wall time of the latest pose jump
         self._commands: list[str] = []
+        self._nominal: tuple[float, np.ndarray] | None = None  # (received [wall s], (v, ω)) from topics.nominal_in
         self._map_msg = None
         self.intrinsics: np.ndarray | None = None
         self.image_size: tuple[int, int] | None = None
@@ -115,7 +133,6 @@ class RosEnv(EnvBase):
         self.fault: str | None = None
         self.faults: list[dict] = []
         self._last_sent = -math.inf                          # wall time of the loop's last action
-        self._master_lost = False
         self._silent = False                                 # the watchdog is standing in for the loop
         self._closed = False
         self._t0: float | None = None
@@ -128,51 +145,35 @@ class RosEnv(EnvBase):
 
     # --- wiring ----------------------------------------------------------------------------------------------
     def _connect(self) -> None:
-        import rosgraph
-        from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist
-        from nav_msgs.msg import OccupancyGrid, Odometry
-        from sensor_msgs.msg import CameraInfo, Image
-        from std_msgs.msg import String
-
-        rospy, s, topics = self.rospy, self.settings, self.settings.topics
-        master = rosgraph.Master(f"/{s.node}")
-        if not master.is_online():
-            raise ConnectionError(f"no ROS master at {rosgraph.get_master_uri()} (start one with `rosmaster --core` "
-                                  f"or `roscore`, or set ROS_MASTER_URI)")
-        if not rospy.core.is_initialized():
-            rospy.init_node(s.node, anonymous=False, disable_signals=True)   # Ctrl-C stays Python's
-        if (threading.current_thread() is threading.main_thread()
-                and signal.getsignal(signal.SIGINT) is signal.SIG_IGN):
-            # started in the background of a script (SIGINT inherited as ignored): a robot's node must still stop
-            # on Ctrl-C and on the SIGINT roslaunch stops it with
-            signal.signal(signal.SIGINT, signal.default_int_handler)
-            log.info("env=ros: SIGINT was ignored by the parent process; the node stops on it again")
-        self._master = master
-        self.cmd_pub = rospy.Publisher(topics["cmd_vel"], Twist, queue_size=1)
-        self._pubs = {"nominal": rospy.Publisher(topics["nominal"], Twist, queue_size=1),
-                      "failure_set": rospy.Publisher(topics["failure_set"], OccupancyGrid, queue_size=1, latch=True),
-                      "value_slice": rospy.Publisher(topics["value_slice"], OccupancyGrid, queue_size=1, latch=True),
-                      "filter_state": rospy.Publisher(topics["filter_state"], String, queue_size=1)}
-        subs = [(topics["camera_info"], CameraInfo, self._on_camera_info),
-                (topics["language"], String, self._on_language), (topics["goal"], PoseStamped, self._on_goal)]
+        s, topics = self.settings, self.settings.topics
+        tf = s.pose_source == "tf" or self.base_from_camera is None
+        self.ros = ros = connect(s.version, s.node, tf=tf)
+        self.cmd_pub = ros.publisher(topics["cmd_vel"], "Twist", "reliable")
+        self._pubs = {"nominal": ros.publisher(topics["nominal"], "Twist"),
+                      "failure_set": ros.publisher(topics["failure_set"], "OccupancyGrid", "latched"),
+                      "value_slice": ros.publisher(topics["value_slice"], "OccupancyGrid", "latched"),
+                      "filter_state": ros.publisher(topics["filter_state"], "String")}
+        subs = [(topics["camera_info"], "CameraInfo", self._on_camera_info, "sensor"),
+                (topics["language"], "String", self._on_language, "reliable")]
+        if self.external:
+            subs.append((topics["nominal_in"], s.nominal_type, self._on_nominal, "reliable"))
+        else:
+            subs.append((topics["goal"], "PoseStamped", self._on_goal, "latched"))
         if self.needs_images:
-            subs += [(topics["rgb"], Image, lambda m: self._on_image("rgb", cv.colour_image, m)),
-                     (topics["depth"], Image, lambda m: self._on_image("depth", cv.depth_image, m))]
+            subs += [(topics["rgb"], "Image", lambda m: self._on_image("rgb", cv.colour_image, m), "sensor"),
+                     (topics["depth"], "Image", lambda m: self._on_image("depth", cv.depth_image, m), "sensor")]
             if topics.get("segmentation"):
-                subs.append((topics["segmentation"], Image, lambda m: self._on_image("segmentation", cv.label_image, m)))
+                subs.append((topics["segmentation"], "Image",
+                             lambda m: self._on_image("segmentation", cv.label_image, m), "sensor"))
         if topics.get("map"):
-            subs.append((topics["map"], OccupancyGrid, self._on_map))
+            subs.append((topics["map"], "OccupancyGrid", self._on_map, "latched"))
         if s.pose_source == "odometry":
-            subs.append((topics["pose"], Odometry, lambda m: self._on_pose(m.header.stamp, m.pose.pose)))
+            subs.append((topics["pose"], "Odometry", lambda m: self._on_pose(m.header.stamp, m.pose.pose), "sensor"))
         elif s.pose_source == "pose_with_covariance":
-            subs.append((topics["pose"], PoseWithCovarianceStamped, lambda m: self._on_pose(m.header.stamp, m.pose.pose)))
-        self._subs = [rospy.Subscriber(name, kind, cb, queue_size=2, buff_size=2 ** 24) for name, kind, cb in subs]
-        self._tf = None
-        if s.pose_source == "tf" or self.base_from_camera is None:
-            import tf2_ros
-
-            self._tf = tf2_ros.Buffer(cache_time=rospy.Duration(10.0))
-            self._tf_listener = tf2_ros.TransformListener(self._tf)
+            subs.append((topics["pose"], "PoseWithCovarianceStamped",
+                         lambda m: self._on_pose(m.header.stamp, m.pose.pose), "sensor"))
+        for topic, kind, callback, qos in subs:
+            ros.subscribe(topic, kind, callback, qos)
         threading.Thread(target=self._watch, daemon=True, name="ros-watchdog").start()
 
     def _wait_ready(self) -> None:
@@ -182,9 +183,9 @@ class RosEnv(EnvBase):
             missing = self._missing()
             if not missing:
                 break
-            if time.monotonic() > deadline or self._master_lost:
+            if time.monotonic() > deadline or self.ros.lost:
                 self.close()
-                raise TimeoutError(f"env=ros: nothing on {', '.join(missing)} within "
+                raise TimeoutError(f"env={self.settings.name}: nothing on {', '.join(missing)} within "
                                    f"{self.settings.fault_bound('startup_timeout'):g} s (env.faults.startup_timeout)")
             if self.settings.pose_source == "tf":
                 self._poll_tf()
@@ -193,8 +194,9 @@ class RosEnv(EnvBase):
         self._floor = (np.zeros(self.spec.shape, bool) if self._map_msg is None
                        else cv.occupancy(self._map_msg, self.spec))
         self.pose = self._poses[-1][2].copy()
-        log.info("env=ros: ready — map %s cells at %.2f m, goal (%.2f, %.2f), pose (%.2f, %.2f, %.2f)",
-                 self.spec.shape, self.spec.resolution, *self.goal, *self.pose)
+        log.info("env=%s: ready — map %s cells at %.2f m, %s, pose (%.2f, %.2f, %.2f)", self.settings.name,
+                 self.spec.shape, self.spec.resolution, f"the nominal from {self.settings.topics['nominal_in']}"
+                 if self.external else "goal (%.2f, %.2f)" % self.goal, *self.pose)
 
     def _missing(self) -> list[str]:
         t, s = self.settings.topics, self.settings
@@ -204,7 +206,7 @@ class RosEnv(EnvBase):
             missing.append(t["camera_info"])
         if t.get("map") and self._map_msg is None:
             missing.append(t["map"])
-        if self.goal is None:
+        if self.goal is None and not self.external:
             missing.append(t["goal"])
         if self.needs_images and self.base_from_camera is None and not self._lookup_mount():
             missing.append(f"tf {s.frames['base']} → the camera frame")
@@ -219,14 +221,14 @@ class RosEnv(EnvBase):
         o = info.origin.position
         return MapSpec.covering((o.x, o.y), (o.x + info.width * info.resolution, o.y + info.height * info.resolution), res)
 
-    # --- callbacks (rospy's threads) ---------------------------------------------------------------------------
+    # --- callbacks (the transport's threads) -----------------------------------------------------------------------------
     def _accept(self, stream: str, parse: Callable, msg):
         try:
             value = parse(msg)
         except (cv.MessageError, ValueError, TypeError, AttributeError) as e:
             with self._lock:
                 if self._rejected.get(stream) is None:
-                    log.error("env=ros: %s message rejected: %s", stream, e)
+                    log.error("env=%s: %s message rejected: %s", self.settings.name, stream, e)
                 self._rejected[stream] = f"{stream} message rejected: {e}"
             return None
         with self._lock:
@@ -235,8 +237,11 @@ class RosEnv(EnvBase):
 
     def _on_pose(self, stamp, pose_msg) -> None:
         pose = self._accept("pose", cv.planar_pose, pose_msg)
-        if pose is None:
-            return
+        if pose is not None:
+            self._store_pose(cv.seconds(stamp), pose)
+
+    def _store_pose(self, stamp: float, pose: np.ndarray) -> None:
+        """Keep a parsed pose (its stamp [s]); a jump from the previous one is a fault."""
         now = time.monotonic()
         with self._lock:
             if self._poses:
@@ -246,7 +251,7 @@ class RosEnv(EnvBase):
                 if step > self.settings.fault_bound("max_pose_jump") or turn > self.settings.fault_bound("max_heading_jump"):
                     self._jump_at = now
                     self._jump = f"pose jumped by {step:.2f} m, {turn:.2f} rad"
-            self._poses.append((stamp.to_sec(), now, pose))
+            self._poses.append((stamp, now, pose))
 
     def _on_image(self, kind: str, parse: Callable, msg) -> None:
         array = self._accept(kind, parse, msg)
@@ -259,7 +264,8 @@ class RosEnv(EnvBase):
                                         f"camera_info says {size[0]}×{size[1]}")
             return
         with self._lock:
-            self._images[kind] = (msg.header.stamp.to_sec(), time.monotonic(), array, msg.header.frame_id)
+            self._images.setdefault(kind, deque(maxlen=IMAGES_KEPT)).append(
+                (cv.seconds(msg.header.stamp), time.monotonic(), array))
 
     def _on_camera_info(self, msg) -> None:
         got = self._accept("camera_info", cv.intrinsics, msg)
@@ -274,7 +280,7 @@ class RosEnv(EnvBase):
                 cv.occupancy(msg, MapSpec((o.x, o.y), max(1e-3, float(msg.info.resolution)), (2, 2)))
                 self._map_msg = msg
             except cv.MessageError as e:
-                log.error("env=ros: map rejected: %s", e)
+                log.error("env=%s: map rejected: %s", self.settings.name, e)
 
     def _on_language(self, msg) -> None:
         text = " ".join(str(msg.data).split())
@@ -287,37 +293,49 @@ class RosEnv(EnvBase):
         if math.isfinite(p.x) and math.isfinite(p.y):
             self.goal = (float(p.x), float(p.y))
         else:
-            log.error("env=ros: goal (%s, %s) is not finite; keeping %s", p.x, p.y, self.goal)
+            log.error("env=%s: goal (%s, %s) is not finite; keeping %s", self.settings.name, p.x, p.y, self.goal)
+
+    def _on_nominal(self, msg) -> None:
+        """The latest nominal action (``planner=external``); a non-finite one is kept and refused by
+        :class:`~safelang.planners.ExternalPlanner` as a stop."""
+        v, w = cv.twist_of(msg)
+        with self._lock:
+            self._nominal = (time.monotonic(), np.array([v, w], dtype=np.float64))
+
+    def nominal(self) -> tuple[np.ndarray, float] | None:
+        """The latest nominal action ``(v, ω)`` and its age [s], or ``None`` before the first."""
+        with self._lock:
+            if self._nominal is None:
+                return None
+            received, action = self._nominal
+            return action.copy(), time.monotonic() - received
 
     def _lookup_mount(self) -> bool:
         frame = getattr(self, "_camera_frame", None)
-        if self._tf is None or not frame:
+        if not frame:
             return False
-        try:
-            tf = self._tf.lookup_transform(self.settings.frames["base"], frame, self.rospy.Time(0))
-        except Exception:                           # not (yet) on tf
-            return False
-        self.base_from_camera = cv.transform_matrix(tf.transform)
-        return True
+        found = self.ros.lookup(self.settings.frames["base"], frame)
+        if found is not None:
+            self.base_from_camera = found[0]
+        return found is not None
 
     def _poll_tf(self) -> None:
         f = self.settings.frames
-        try:
-            tf = self._tf.lookup_transform(f["map"], f["base"], self.rospy.Time(0))
-        except Exception:
+        found = self.ros.lookup(f["map"], f["base"])
+        if found is None:
             return
-        from geometry_msgs.msg import Pose
-
-        pose = Pose(position=tf.transform.translation, orientation=tf.transform.rotation)
-        if not self._poses or self._poses[-1][0] != tf.header.stamp.to_sec():
-            self._on_pose(tf.header.stamp, pose)
+        m, stamp = found
+        with self._lock:
+            fresh = not self._poses or self._poses[-1][0] != stamp
+        if fresh:                                   # tf repeats its latest: a pose arrives with a new stamp
+            self._store_pose(stamp, np.array([m[0, 3], m[1, 3], math.atan2(m[1, 0], m[0, 0])]))
 
     # --- faults --------------------------------------------------------------------------------------------
     def current_fault(self) -> str | None:
         """Why the robot must stand still now, or ``None`` when pose and images are fresh and sound."""
         b, now = self.settings.fault_bound, time.monotonic()
-        if self._master_lost:
-            return "ROS master unreachable"
+        if self.ros.lost:
+            return self.ros.lost
         with self._lock:
             if "pose" in self._rejected:
                 return self._rejected["pose"]
@@ -332,38 +350,33 @@ class RosEnv(EnvBase):
                 for kind in ("rgb", "depth"):
                     if kind in self._rejected:
                         return self._rejected[kind]
-                    age = now - self._images[kind][1] if kind in self._images else math.inf
+                    age = now - self._images[kind][-1][1] if kind in self._images else math.inf
                     if age > b("max_image_age"):
                         return f"no {kind} image for {age:.2f} s (env.faults.max_image_age = {b('max_image_age'):g} s)"
         return None
 
     def _set_fault(self, fault: str | None) -> None:
         if fault != self.fault:
-            (log.warning if fault else log.info)("env=ros t=%.1f s: %s", self.t,
+            (log.warning if fault else log.info)("env=%s t=%.1f s: %s", self.settings.name, self.t,
                                                  f"holding the robot at standstill: {fault}" if fault else "data fresh again: resuming")
             self.faults.append({"t": round(self.t, 3), "fault": fault})
         self.fault = fault
 
     def _watch(self) -> None:
-        """Send the stop whenever the loop is silent; check the master."""
+        """Send the stop whenever the loop is silent; check that ROS is still there (ROS 1: the master)."""
         b = self.settings.fault_bound
         last_check = 0.0
-        while not self._closed and not self.rospy.is_shutdown():
+        while not self._closed and not self.ros.shutting_down():
             now = time.monotonic()
             if now - last_check > b("master_check_period"):
                 last_check = now
-                try:
-                    self._master.getPid()
-                except Exception:
-                    if not self._master_lost:
-                        log.error("env=ros: the ROS master stopped answering")
-                    self._master_lost = True
+                self.ros.check()
             silent = now - self._last_sent
             if silent > b("command_timeout"):
                 self._send(self.stop_action)
                 if self._t0 is not None and not self._silent:       # the loop stalled (not start-up)
                     self._silent = True
-                    log.warning("env=ros: no action from the loop for %.2f s; the watchdog sends the stop", silent)
+                    log.warning("env=%s: no action from the loop for %.2f s; the watchdog sends the stop", self.settings.name, silent)
                     self.faults.append({"t": round(self.t, 3), "fault": f"loop silent for > {b('command_timeout'):g} s: "
                                                                          f"watchdog stop"})
             else:
@@ -397,9 +410,8 @@ class RosEnv(EnvBase):
                                                            np.clip(a[1], -self.w_max, self.w_max)])
         self._send(command)
         self._last_sent = time.monotonic()
-        if self._master_lost:
-            raise ConnectionError(f"the ROS master stopped answering; the robot was sent a stop "
-                                  f"(v={command[0]:g}, ω=0) and the run ends")
+        if self.ros.lost:
+            raise ConnectionError(f"{self.ros.lost}; the robot was sent a stop (v={command[0]:g}, ω=0) and the run ends")
         self._tick += 1
         wake = self._t0 + self._tick * self.dt
         now = time.monotonic()
@@ -412,11 +424,23 @@ class RosEnv(EnvBase):
         return self._observation(None)
 
     def render(self) -> Observation:
-        """The latest colour/depth pair (and segmentation), the camera posed by the base pose nearest the
-        image's stamp; images ``None`` when there are none yet."""
+        """The latest colour image with the depth (and, where the segmentation topic is configured, the
+        segmentation) of the same stamp (:data:`~safelang.sequence.tum.MAX_ASSOCIATION_S`), the camera posed by
+        the base pose nearest that stamp; images ``None`` when no such set has arrived (yet)."""
         with self._lock:
-            frame = {k: v for k, v in self._images.items()}
-        return self._observation(frame if "rgb" in frame and "depth" in frame else None)
+            kept = {k: list(v) for k, v in self._images.items()}
+        kinds = ("depth", "segmentation") if self.settings.topics.get("segmentation") else ("depth",)
+        for stamp, _, rgb in reversed(kept.get("rgb", [])):
+            match = {"rgb": (stamp, rgb)}
+            for kind in kinds:
+                near = [(abs(s - stamp), s, a) for s, _, a in kept.get(kind, [])]
+                best = min(near, key=lambda e: e[0], default=None)
+                if best is None or best[0] > (MAX_ASSOCIATION_S if kind == "depth" else 1e-3):
+                    break
+                match[kind] = best[1:]
+            else:
+                return self._observation(match)
+        return self._observation(None)
 
     def _latest_pose(self) -> np.ndarray:
         with self._lock:
@@ -431,10 +455,8 @@ class RosEnv(EnvBase):
         rgb = depth = seg = None
         pose = self.pose
         if frame is not None:
-            rgb, depth = frame["rgb"][2], frame["depth"][2]
+            rgb, depth, seg = frame["rgb"][1], frame["depth"][1], frame.get("segmentation", (None, None))[1]
             pose = self._pose_at(frame["rgb"][0])
-            if "segmentation" in frame and abs(frame["segmentation"][0] - frame["rgb"][0]) < 1e-3:
-                seg = frame["segmentation"][2]
         camera = world_from_base(pose) @ (np.eye(4) if self.base_from_camera is None else self.base_from_camera)
         hit = self.scene is not None and disc_overlaps(self.scene.physical, self.pose, self.radius)
         return Observation(rgb=rgb, depth=depth, segmentation=seg, pose=self.pose.copy(),
@@ -448,13 +470,11 @@ class RosEnv(EnvBase):
     def report(self, row: dict, failure: np.ndarray, value_slice: Callable[[], np.ndarray | None]) -> None:
         """Publish the nominal action and the filter's state each step, F̂ and the value slice every
         ``maps_period`` seconds."""
-        from std_msgs.msg import String
-
-        stamp, frame = self.rospy.Time.now(), self.settings.frames["map"]
+        stamp, frame = self.ros.now(), self.settings.frames["map"]
         self._pubs["nominal"].publish(cv.twist(row["v_nom"], row["w_nom"]))
         state = {"t": row["t"], "active": bool(row["filter_active"]), "value": row["V"],
                  "value_staleness_s": row["value_staleness_s"], "fault": self.fault}
-        self._pubs["filter_state"].publish(String(data=json.dumps(state)))
+        self._pubs["filter_state"].publish(self.ros.msg.String(data=json.dumps(state)))
         if time.monotonic() - self._last_maps >= self.settings.maps_period:
             self._last_maps = time.monotonic()
             self._pubs["failure_set"].publish(cv.grid_message(failure, self.spec, stamp, frame))
@@ -482,8 +502,8 @@ class RosEnv(EnvBase):
         for _ in range(3):
             self._send(self.stop_action)
             time.sleep(self.dt / 2)
-        for sub in getattr(self, "_subs", []):
-            sub.unregister()
+        if hasattr(self, "ros"):
+            self.ros.close()
 
 
 def world_from_base(pose) -> np.ndarray:

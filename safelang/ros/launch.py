@@ -1,7 +1,11 @@
-"""Start a ROS 1 master and safelang's processes against it — the simulator behind ROS, the node, a spoken
-command — each its own process, as on a robot (for the tests, ``benchmarks/ros_rate.py`` and demos)."""
+"""Start safelang's processes over ROS — the simulator behind ROS, the node, a spoken command, the teleop — each its
+own process, as on a robot (for the tests, ``benchmarks/ros_rate.py`` and demos): over ROS 1 against a master of
+their own on a free port; over ROS 2 in a DDS domain of their own (``ROS_DOMAIN_ID``, held with a lock file so
+that launchers running side by side never share one) with discovery kept on loopback
+(``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``)."""
 from __future__ import annotations
 
+import fcntl
 import os
 import signal
 import socket
@@ -21,23 +25,53 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-class RosProcesses:
-    """A master on a free port (``rosmaster --core``) and the processes started against it, their output in
-    ``folder/NAME.log``; :meth:`close` stops them (SIGINT, then SIGKILL)."""
+DOMAIN_IDS = range(1, 101)       # ROS 2 domains a launcher may take (0 is everybody's default)
+LOCK_DIR = Path(os.environ.get("TMPDIR", "/tmp"))
 
-    def __init__(self, folder: str | Path, startup_s: float = 20.0) -> None:
+
+def hold_domain() -> tuple[int, object]:
+    """A ROS 2 domain id no other launcher on this machine holds, and the open lock file that holds it."""
+    for domain in DOMAIN_IDS:
+        f = open(LOCK_DIR / f"safelang_ros2_domain_{domain}.lock", "w")
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.close()
+            continue
+        return domain, f
+    raise RuntimeError(f"every ROS 2 domain id in {DOMAIN_IDS.start}-{DOMAIN_IDS.stop - 1} is held by another launcher")
+
+
+class RosProcesses:
+    """The processes of one ROS world, their output in ``folder/NAME.log``; :meth:`close` stops them (SIGINT,
+    then SIGKILL). ``version`` 1: a master on a free port (``rosmaster --core``, :attr:`master`); 2: a domain of
+    its own (:attr:`domain`), discovery on loopback."""
+
+    def __init__(self, folder: str | Path, startup_s: float = 20.0, version: int = 1) -> None:
+        self.version, self.master, self.domain, self._domain_lock = version, None, None, None
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.procs: list[subprocess.Popen] = []
+        common = {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "PYTHONUNBUFFERED": "1"}
+        if version == 2:
+            from safelang.ros import ros2_available
+
+            if not ros2_available():
+                from safelang.ros import ROS2_INSTALL_HINT
+
+                raise RuntimeError(f"ROS 2 is not installed: {ROS2_INSTALL_HINT}")
+            self.domain, self._domain_lock = hold_domain()
+            self.env = {**os.environ, **common, "ROS_DOMAIN_ID": str(self.domain),
+                        "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_LOG_DIR": str(self.folder / "ros_log")}
+            return
         from safelang.ros import require_ros
 
         require_ros()
         import rosgraph
 
-        self.folder = Path(folder)
-        self.folder.mkdir(parents=True, exist_ok=True)
         self.uri = f"http://127.0.0.1:{free_port()}"
-        self.env = {**os.environ, "ROS_MASTER_URI": self.uri, "ROS_HOSTNAME": "127.0.0.1",
-                    "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "ROS_LOG_DIR": str(self.folder / "ros_log"),
-                    "PYTHONUNBUFFERED": "1"}
-        self.procs: list[subprocess.Popen] = []
+        self.env = {**os.environ, **common, "ROS_MASTER_URI": self.uri, "ROS_HOSTNAME": "127.0.0.1",
+                    "ROS_LOG_DIR": str(self.folder / "ros_log")}
         self.master = self.start("rosmaster", "--core", "-p", self.uri.rsplit(":", 1)[1], python=False)
         deadline = time.monotonic() + startup_s
         while not rosgraph.Master("/launch", master_uri=self.uri).is_online():
@@ -60,16 +94,20 @@ class RosProcesses:
     def robot(self, *args: str) -> Path:
         """``python -m safelang.ros_sim ARGS`` with a command log; returns the log's path."""
         log = self.folder / "commands.log"
-        self.start("safelang.ros_sim", "--command-log", str(log), *args)
+        self.start("safelang.ros_sim", "--ros", str(self.version), "--command-log", str(log), *args)
         return log
+
+    def teleop(self, *args: str) -> subprocess.Popen:
+        """``python -m safelang.ros.teleop ARGS`` (a scripted nominal with ``--script FILE``)."""
+        return self.start("safelang.ros.teleop", "--ros", str(self.version), *args, name="teleop")
 
     def node(self, out: str | Path, *overrides: str) -> subprocess.Popen:
         """``python -m safelang.run OVERRIDES`` writing into ``out``."""
         return self.start("safelang.run", f"hydra.run.dir={out}", *overrides, name="node")
 
     def say(self, text: str, topic: str = "/language_constraint") -> None:
-        subprocess.run([sys.executable, "-m", "safelang.ros.say", text, "--topic", topic], cwd=ROOT, env=self.env,
-                       check=True, timeout=60, capture_output=True)
+        subprocess.run([sys.executable, "-m", "safelang.ros.say", text, "--topic", topic, "--ros", str(self.version)],
+                       cwd=ROOT, env=self.env, check=True, timeout=60, capture_output=True)
 
     def close(self) -> None:
         for p in reversed(self.procs):
@@ -80,6 +118,9 @@ class RosProcesses:
                 p.wait(10)
             except subprocess.TimeoutExpired:
                 p.kill()
+        if self._domain_lock is not None:
+            self._domain_lock.close()
+            self._domain_lock = None
 
     def __enter__(self) -> "RosProcesses":
         return self

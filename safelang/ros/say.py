@@ -1,6 +1,7 @@
-"""Give the robot a language command over ROS: ``python -m safelang.ros.say "avoid the rug" [--topic T]``
+"""Give the robot a language command over ROS: ``python -m safelang.ros.say "avoid the rug" [--topic T] [--ros 1|2]``
 publishes one ``std_msgs/String`` on the language topic (default ``/language_constraint``) and waits until a
-subscriber (the node) has it — what ``rostopic pub -1`` does, without ROS's command-line tools."""
+subscriber (the node) has it — what ``rostopic pub -1`` / ``ros2 topic pub --once`` do, without ROS's
+command-line tools."""
 from __future__ import annotations
 
 import argparse
@@ -12,32 +13,30 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("text", help="the command, as a person would say it")
     ap.add_argument("--topic", default="/language_constraint")
+    ap.add_argument("--ros", type=int, choices=(1, 2), default=1, help="the ROS version (default 1)")
     ap.add_argument("--timeout", type=float, default=10.0, help="s to wait for a subscriber")
     args = ap.parse_args(argv)
-    from safelang.ros import RosUnavailableError, require_ros
+    from safelang.ros import RosUnavailableError, transport
 
     try:
-        rospy = require_ros()
-    except RosUnavailableError as e:
+        ros = transport(args.ros, "safelang_say", anonymous=True)
+    except (RosUnavailableError, ConnectionError) as e:
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2) from None
-    import rosgraph
-    from std_msgs.msg import String
-
-    if not rosgraph.Master("/safelang_say").is_online():
-        print(f"error: no ROS master at {rosgraph.get_master_uri()}", file=sys.stderr)
-        raise SystemExit(2)
-    rospy.init_node("safelang_say", anonymous=True, disable_signals=True)
-    pub = rospy.Publisher(args.topic, String, queue_size=1, latch=True)
-    deadline = time.monotonic() + args.timeout
-    while pub.get_num_connections() == 0:
-        if time.monotonic() > deadline:
-            print(f"error: nothing subscribes to {args.topic} (is the node running?)", file=sys.stderr)
-            raise SystemExit(1)
-        time.sleep(0.05)
-    pub.publish(String(data=args.text))
-    time.sleep(0.5)                                 # let the message leave before the node shuts down
-    print(f"said {args.text!r} on {args.topic}")
+    try:
+        pub = ros.publisher(args.topic, "String", "reliable")
+        deadline = time.monotonic() + args.timeout
+        while pub.subscribers() == 0:
+            if time.monotonic() > deadline:
+                print(f"error: nothing subscribes to {args.topic} (is the node running?)", file=sys.stderr)
+                raise SystemExit(1)
+            time.sleep(0.05)
+        time.sleep(0.2)                             # ROS 2: the match is known here before the reader is ready
+        pub.publish(ros.msg.String(data=args.text))
+        time.sleep(0.5)                             # let the message leave before the process ends
+        print(f"said {args.text!r} on {args.topic}")
+    finally:
+        ros.close()
 
 
 if __name__ == "__main__":

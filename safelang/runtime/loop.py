@@ -19,6 +19,7 @@ from safelang import experiments as ex
 from safelang.env import Env
 from safelang.maps import area_ratio, iou, rasterize
 from safelang.metrics import GroundTruthCheck, summarize
+from safelang.nominal import filter_changes
 from safelang.perception.predictor import grow
 from safelang.telemetry import RunWriter, detections_image, map_image, plot_run
 
@@ -82,19 +83,21 @@ class Episode:
         # A filtered planner that plans in the filter's own failure set also knows the published value: it
         # plans around the cells the value rules out in most headings and prices rollouts that dip below the
         # filter's level (the ``value`` cost term), so it does not aim for gaps the filter will not let it through
+        # a planner from outside (filter-only mode) has no goal and plans with nothing of ours
+        self.has_goal = getattr(self.planner, "needs_goal", True)
         self._value_aware = bool(cfg["planner"].get("avoid_value_unsafe", True)) and self.method.filtered and (
-            self.method.planner_map == "inferred" or not self.method.language)
+            self.method.planner_map == "inferred" or not self.method.language) and self.has_goal
         self._safe_headings: np.ndarray | None = None       # (W, H) share of certified headings, published value
         self._heading = None                                # the planner's (x, y, θ) cost-to-go of that value
         self._spread = None                                 # that value at its worst over (B)'s spread (ex.spread_values)
         self._physical = self.predictor.physical_source.occupied
-        self._goal = tuple(self.env.goal)
+        self._goal = tuple(self.env.goal) if self.has_goal else None
         self._stall: dict | None = None         # the stall in force (:meth:`_watch_progress`)
         self._shrunk = 0                        # how often F̂ lost cells (a lifted or narrowed constraint)
         self.waiting_at: tuple[float, float] | None = None     # where the planner waits while no path reaches the goal
-        self.plan_context = self._plan_context(self._physical)
+        self.plan_context = self._plan_context(self._physical) if self.has_goal else None
         self.goal_reachable, self.reachability = True, []     # the latest verdict and its changes
-        self.stall_s = cfg["planner"].get("stall_s")           # [s] no progress before a stall (None: never)
+        self.stall_s = cfg["planner"].get("stall_s") if self.has_goal else None   # [s] no progress: a stall
         self._progress: dict | None = None                     # the best path length to the target so far, when, where
         self._hold = torch.tensor(ex.hold_action(cfg), dtype=torch.float32)    # the nominal action while waiting
         self._holding: tuple[float, float] | None = None       # the waiting place the robot holds at
@@ -147,6 +150,8 @@ class Episode:
         the published value rules out in every heading (no pose there is one the filter certifies, so no safe
         path runs through them). With value-blocked cells (most headings) the planner gets F̂ ∪ blocked —
         unless that leaves it no path from the robot's position, where it falls back to the reach context."""
+        if not self.has_goal:
+            return None
         self._physical, self._goal = physical, tuple(self.env.goal)
         occupied = self.failure if self.method.planner_map == "inferred" else physical
         r = self.plan_radius
@@ -292,6 +297,8 @@ class Episode:
         """Log (and keep for results.json) when the planner's map stops or starts to hold a path to the goal
         (``reason``: ``map``, the maps' verdict; ``stalled``, :meth:`_watch_progress`'s, logged even when the
         verdict stays — the robot then waits somewhere else)."""
+        if not self.has_goal:
+            return
         now = self._reaches_goal(self.env.measured_pose)
         if now != self.goal_reachable or force:
             wait = None if now or self.waiting_at is None else [round(v, 2) for v in self.waiting_at]
@@ -328,7 +335,7 @@ class Episode:
         self.brt_pending = False
         self._brt_version = len(self._failure_times) - 1
         with self._timed("value_updates"):
-            self.brt_worker.submit(t, self._solve, margin, tuple(self.env.goal))
+            self.brt_worker.submit(t, self._solve, margin, self._goal)
 
     def staleness(self, t: float) -> float:
         """How long the value in force has been older than the failure set [s] (0 when it is current or
@@ -446,7 +453,7 @@ class Episode:
                     for text in arrived:
                         self.commands.append((t, text))            # logged in results.json
                         self.predictor.command(text, t)
-                    if tuple(env.goal) != self._goal:   # a new goal (a robot's goal topic): re-plan
+                    if self.has_goal and tuple(env.goal) != self._goal:   # a new goal (a robot's goal topic)
                         log.info("t=%.1f s: new goal (%.2f, %.2f)", t, *env.goal)
                         self.plan_context = self._plan_context(self._physical)
                         self._check_reachable(t)
@@ -490,7 +497,8 @@ class Episode:
                         obs = env.step(action.numpy())
                     if bar is not None:
                         bar.update(1)
-                    if np.linalg.norm(env.pose[:2] - np.asarray(env.goal)) <= sim["goal_tolerance"] and not reached:
+                    if self.has_goal and not reached and \
+                            np.linalg.norm(env.pose[:2] - np.asarray(env.goal)) <= sim["goal_tolerance"]:
                         reached, t_goal = True, env.t
                         if env.closed_loop:
                             break
@@ -540,7 +548,7 @@ class Episode:
                "command_messages": list(self.predictor.language.messages), "status": status,
                "complete": status == "complete", "steps": len(rows), "setup_s": self.setup_s, "wall_s": self.wall_s,
                "real_time_factor": None if not self.wall_s or not rows else (rows[-1]["t"] + self.env.dt) / self.wall_s}
-        out.update(summarize(rows, self.env.goal, reached, t_goal, self.method.filtered, self.env.dt))
+        out.update(summarize(rows, self._goal, reached, t_goal, self.method.filtered, self.env.dt))
         out.update({"brt_update_s": self.log["brt_update_s"], "detector_s": self.log["detector_s"],
                     "value_updates": self.log["value_updates"],
                     "value_staleness_s": {"max": self.max_staleness, "final": self.staleness(rows[-1]["t"]) if rows else 0.0},
@@ -562,7 +570,9 @@ class Episode:
                                      else self.truth_check.min_clearance.get(i)}
                                     for i, c in enumerate(self.predictor.language.constraints)],
                     "timing_s": self._timing_split(), "deadline": deadline_report(rows, self.env.dt),
-                    "goal_reachable": self.goal_reachable, "goal_reachability_changes": self.reachability,
+                    "filter_changes": filter_changes(rows) if self.filter is not None else None,
+                    "external_nominal": self.planner.report() if not self.has_goal else None,
+                    "goal_reachable": self.goal_reachable if self.has_goal else None, "goal_reachability_changes": self.reachability,
                     "waiting_at": None if self.waiting_at is None else list(self.waiting_at),
                     "faults": list(self.env.faults), "clock_started_unix": self.env.started_unix,
                     "errors": self.log["errors"]})
@@ -579,7 +589,7 @@ class Episode:
         semantic = self.semantic_truth(rows[-1]["t"] if rows else 0.0)
         plot_run(self.out / "plot.png", self.spec, self.predictor.physical_source.occupied if truth is None else truth.physical,
                  semantic, self.failure, self._brt_slice(theta), traj, active,
-                 self.env.goal, self._title(results))
+                 self._goal, self._title(results))
 
     def _title(self, r: dict) -> str:
         fa = r.get("filter_active_frac")

@@ -37,8 +37,6 @@ def is_bag(path: str | Path) -> bool:
     return (p.is_file() and p.suffix == ".bag") or (p.is_dir() and (p / "metadata.yaml").is_file())
 
 
-def _seconds(stamp) -> float:
-    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
 
 
 # --- in ------------------------------------------------------------------------------------------------------
@@ -98,7 +96,7 @@ class BagReader:
             if topic == t["camera_info"]:
                 if state["intrinsics"] is not None:
                     continue
-                k = np.asarray(getattr(msg, "K", None) if hasattr(msg, "K") else msg.k, dtype=np.float64).reshape(3, 3)
+                k = np.asarray(msg.K if hasattr(msg, "K") else msg.k, dtype=np.float64).reshape(3, 3)
                 state.update(intrinsics=k, size=(int(msg.width), int(msg.height)),
                              camera_frame=frames.get("camera") or msg.header.frame_id)
             elif topic == t.get("map"):
@@ -113,11 +111,11 @@ class BagReader:
                 for tf in msg.transforms:
                     m = cv.transform_matrix(tf.transform)
                     if pose_source == "tf" and (tf.header.frame_id, tf.child_frame_id) == (frames["map"], frames["base"]):
-                        poses.append((_seconds(tf.header.stamp), base_pose(m, np.eye(4))))
+                        poses.append((cv.seconds(tf.header.stamp), base_pose(m, np.eye(4))))
                     mounts[(tf.header.frame_id, tf.child_frame_id)] = m
             elif topic == t["pose"]:
                 try:
-                    poses.append((_seconds(msg.header.stamp), cv.planar_pose(msg.pose.pose)))
+                    poses.append((cv.seconds(msg.header.stamp), cv.planar_pose(msg.pose.pose)))
                 except cv.MessageError:
                     pass                             # a broken pose is no pose; the replay interpolates past it
         if not poses:
@@ -204,7 +202,7 @@ class BagReader:
         read = {"rgb": cv.colour_image, "depth": cv.depth_image, "segmentation": cv.label_image}
         for conn, _, raw in reader.messages(connections=[by_topic[n] for n in kinds]):
             msg = reader.deserialize(raw, conn.msgtype)
-            kind, stamp = kinds[conn.topic], _seconds(msg.header.stamp)
+            kind, stamp = kinds[conn.topic], cv.seconds(msg.header.stamp)
             try:
                 pending[kind].append((stamp, read[kind](msg)))
             except cv.MessageError:
