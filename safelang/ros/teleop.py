@@ -9,8 +9,9 @@ by ``--w-step``, ``s`` or space: stop, ``:`` or Enter: type a command (Enter sen
 counts a nominal older than ``planner.max_age_s`` as a stop), a stop last.
 
 ``--script FILE`` replays a nominal instead of the keyboard: a YAML list of ``{for: S, v: M/S, w: RAD/S}``
-segments and ``{say: TEXT}`` commands, in order, timed from the moment the node subscribes to ``--topic``
-(for tests, demos and benchmarks).
+segments and ``{say: TEXT}`` commands, in order, timed from the moment the node subscribes to ``--topic`` — or,
+with ``--start-on TOPIC``, from the first ``std_msgs/String`` on that topic (``/safelang/filter_state``: the
+node's control loop has started) — for tests, demos and benchmarks.
 """
 from __future__ import annotations
 
@@ -56,6 +57,16 @@ class Drive:
         elif key in ("s", " "):
             self.v = self.w = 0.0
         return True
+
+
+def split_keys(text: str) -> list[str]:
+    """The keys in what one read of the terminal returned: single characters and arrow-key sequences."""
+    keys, k = [], 0
+    while k < len(text):
+        step = 3 if text[k:k + 3] in ARROWS else 1
+        keys.append(text[k:k + step])
+        k += step
+    return keys
 
 
 def read_script(path: str) -> list[dict]:
@@ -114,13 +125,17 @@ class Teleop:
             time.sleep(self.period)
 
 
-def wait_for_subscriber(pub, topic: str, timeout: float) -> None:
+def wait_for_node(ros, pub, topic: str, start_on: str | None, timeout: float) -> None:
+    """Until the node subscribes to ``topic`` and (with ``start_on``) a message arrives on ``start_on``."""
     deadline = time.monotonic() + timeout
-    while pub.subscribers() == 0:
+    started = threading.Event()
+    if start_on is not None:
+        ros.subscribe(start_on, "String", lambda _: started.set(), "reliable")
+    while pub.subscribers() == 0 or (start_on is not None and not started.is_set()):
         if time.monotonic() > deadline:
-            raise TimeoutError(f"nothing subscribes to {topic} within {timeout:g} s (is the node running with "
-                               f"planner=external?)")
-        time.sleep(0.05)
+            raise TimeoutError(f"nothing subscribes to {topic}" + ("" if start_on is None else f" or speaks on "
+                               f"{start_on}") + f" within {timeout:g} s (is the node running with planner=external?)")
+        time.sleep(0.02)
 
 
 def play(teleop: Teleop, script: list[dict]) -> None:
@@ -146,18 +161,18 @@ def keyboard(teleop: Teleop, stream=sys.stdin, out=sys.stderr) -> None:
         while True:
             if not select.select([fd], [], [], 0.1)[0]:
                 continue
-            key = os.read(fd, 8).decode(errors="ignore")
-            if key in (":", "\n", "\r"):
-                termios.tcsetattr(fd, termios.TCSADRAIN, cooked)
-                out.write("command> ")
+            for key in split_keys(os.read(fd, 64).decode(errors="ignore")):
+                if key in (":", "\n", "\r"):
+                    termios.tcsetattr(fd, termios.TCSADRAIN, cooked)
+                    out.write("command> ")
+                    out.flush()
+                    teleop.say(stream.readline())
+                    tty.setcbreak(fd)
+                    continue
+                if not teleop.drive.key(key):
+                    return
+                out.write(f"\rv = {teleop.drive.v:.2f} m/s, ω = {teleop.drive.w:+.2f} rad/s   ")
                 out.flush()
-                teleop.say(stream.readline())
-                tty.setcbreak(fd)
-                continue
-            if not teleop.drive.key(key):
-                break
-            out.write(f"\rv = {teleop.drive.v:.2f} m/s, ω = {teleop.drive.w:+.2f} rad/s   ")
-            out.flush()
     finally:
         termios.tcsetattr(fd, termios.TCSADRAIN, cooked)
         out.write("\n")
@@ -175,7 +190,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--w-step", type=float, default=0.25)
     ap.add_argument("--stamped", action="store_true", help="publish geometry_msgs/TwistStamped")
     ap.add_argument("--script", default=None, help="replay a nominal from a YAML file (module docstring)")
-    ap.add_argument("--wait", type=float, default=60.0, help="s to wait for the node to subscribe (--script)")
+    ap.add_argument("--start-on", default=None, help="--script: start at the first message on this String topic")
+    ap.add_argument("--wait", type=float, default=120.0, help="s to wait for the node (--script)")
     args = ap.parse_args(argv)
     from safelang.ros import RosUnavailableError, transport
 
@@ -193,7 +209,7 @@ def main(argv: list[str] | None = None) -> None:
                     args.rate, args.stamped)
     try:
         if script is not None:
-            wait_for_subscriber(teleop.nominal, args.topic, args.wait)
+            wait_for_node(ros, teleop.nominal, args.topic, args.start_on, args.wait)
         teleop.start()
         play(teleop, script) if script is not None else keyboard(teleop)
     except KeyboardInterrupt:
