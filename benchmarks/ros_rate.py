@@ -1,11 +1,12 @@
 """The control rate a robot gets over ROS: ``cmd_vel`` messages received per wall second, while value updates
 compute beside the loop.
 
-    python benchmarks/ros_rate.py [--json out.json] [--command TEXT] [override ...]
+    python benchmarks/ros_rate.py [--ros 1|2] [--json out.json] [--command TEXT] [override ...]
 
-Runs the set-up of the end-to-end test (tests/test_ros.py): a real master, the simulator behind ROS
-(``python -m safelang.ros_sim config=hardware``) and the node (``python -m safelang.run config=hardware
-env=ros_sim``), the command said on the language topic once the robot drives. Prints, per second from the
+Runs the set-up of the end-to-end test (tests/test_ros.py) over ROS 1 (a real master) or ROS 2 (a DDS domain of
+its own, discovery on loopback): the simulator behind ROS (``python -m safelang.ros_sim --ros V config=hardware``)
+and the node (``python -m safelang.run config=hardware env=ros_sim`` or ``env=ros2_sim``), the command said on
+the language topic once the robot drives. Prints, per second from the
 first moving command to the node's last, the messages the robot received, their share of the control rate, and
 whether a value update was computing in that second; then the watchdog's stand-ins (the loop silent for longer
 than ``env.faults.command_timeout``). Extra arguments are Hydra overrides for the node.
@@ -26,18 +27,21 @@ sys.path.insert(0, str(ROOT))
 
 from safelang.ros.launch import RosProcesses, received, wait_moving  # noqa: E402
 
-NODE = ["config=hardware", "env=ros_sim", "commands=[]", "output.progress=false"]
+NODE = ["config=hardware", "commands=[]", "output.progress=false"]
 
 
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--json", type=Path, default=ROOT / "benchmarks" / "results" / "ros_rate.json")
+    ap.add_argument("--json", type=Path, default=None, help="default benchmarks/results/ros_rate.json (ROS 2: ros2_rate)")
     ap.add_argument("--command", default="Avoid the area surrounded by caution tape")
+    ap.add_argument("--ros", type=int, choices=(1, 2), default=1, help="the ROS version (default 1)")
     args, overrides = ap.parse_known_args(argv)
+    if args.json is None:
+        args.json = ROOT / "benchmarks" / "results" / ("ros_rate.json" if args.ros == 1 else "ros2_rate.json")
     folder = Path(tempfile.mkdtemp(prefix="ros_rate_"))
-    with RosProcesses(folder) as ros:
+    with RosProcesses(folder, version=args.ros) as ros:
         log = ros.robot("config=hardware")
-        node = ros.node(folder / "node", *NODE, *overrides)
+        node = ros.node(folder / "node", *NODE, "env=ros_sim" if args.ros == 1 else "env=ros2_sim", *overrides)
         wait_moving(log, node)
         ros.say(args.command)
         code = node.wait(300)
@@ -82,7 +86,7 @@ def main(argv=None) -> dict:
           f"{summary['seconds_below_90']} s below 90 %, {len(watchdog)} watchdog stops; "
           f"reached_goal={results['reached_goal']} abides={results['abides']}; value updates "
           f"{', '.join(f'{s:.1f}' for s in results['brt_update_s'])} s")
-    out = {"rows": rows, "summary": summary, "overrides": overrides}
+    out = {"ros": args.ros, "rows": rows, "summary": summary, "overrides": overrides}
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(out, indent=2))
     return out

@@ -13,12 +13,12 @@ The paper's four methods are the four ``configs/method/*.yaml``:
 """
 from __future__ import annotations
 
+import functools
 import math
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Callable
 
-import cv2
 import numpy as np
 import torch
 
@@ -27,18 +27,21 @@ from safelang.maps import MapSpec, rasterize
 from safelang.perception.mapping import FloorPlan, OccupancyMapper
 from safelang.perception.language import LanguageConstraints, shared_encoder
 from safelang.perception.predictor import ConstraintPredictor
+from safelang.planning import (BLOCKED_BELOW, LOITER_ROOM_M, MAX_DETOUR, free_at, goal_reachable,  # noqa: F401
+                               inflated, loiter_place, nearest_reachable, path_length, plan_context, planner_value,
+                               safe_headings, spread_values, value_blocked)
 from safelang.safety.backends import GridBackend, NeuralBackend, ValueBackend
 from safelang.safety.backends.cache import ValueCache
 from safelang.safety.filter import HoldCheck, SafetyFilter, discretisation_error
 from safelang.safety.imperfections import Imperfections
 from safelang.sim.robot import ROBOT_RADIUS
-from solvers.costs import PlanContext, build_cost, cost_map
+from solvers.costs import build_cost
 from solvers.dynamics import Unicycle3D
-from solvers.geodesic import cost_to_go, path_length as geodesic_path_length, reachable
 from solvers.grid import signed_distance
 from solvers.mppi import MPPI
 
 if TYPE_CHECKING:
+    from safelang.nominal import ExternalPlanner
     from safelang.runtime.workers import Worker
     from solvers.heading_geodesic import HeadingCostMap
 
@@ -206,13 +209,6 @@ def true_failure_backend(cfg):
     return backend, scene, footprints, report.seconds
 
 
-def inflated(occupied: np.ndarray, spec: MapSpec, radius: float) -> np.ndarray:
-    """Cells within ``radius`` of an occupied cell (float32 0/1): the planner's collision map for a disc robot."""
-    k = int(np.ceil(radius / spec.resolution))
-    disk = (np.hypot(*np.mgrid[-k:k + 1, -k:k + 1]) <= radius / spec.resolution + 0.5).astype(np.uint8)
-    return cv2.dilate(occupied.astype(np.uint8), disk).astype(np.float32)
-
-
 def sim_camera_mount(cfg) -> np.ndarray:
     """``(4, 4)`` the simulated robot's camera (optical frame) in its base frame, from the robot description and
     ``sim.tilt`` — what ``python -m safelang.ros_sim`` puts on tf over ROS 1."""
@@ -240,20 +236,6 @@ def make_planner(cfg, env: Env | None = None):
                 dt=cfg["sim"]["dt"], noise_sigma=tuple(pc["noise_sigma"]), temperature=pc["temperature"],
                 noise_mu=None if pc.get("noise_mu") is None else tuple(pc["noise_mu"]),
                 control_cost=pc["control_cost"], smoothing=pc.get("smoothing"), seed=cfg["seed"], device=device(cfg))
-
-
-def plan_context(goal, occupied: np.ndarray, spec: MapSpec, radius: float,
-                 blocked: np.ndarray | None = None) -> PlanContext:
-    """What the planner avoids and aims for: the ``occupied`` map ``(W, H)`` inflated by ``radius`` [m]
-    (plus the robot-centre cells ``blocked``, not inflated: :func:`value_blocked`), and the path length to the
-    goal through its free cells (``inf`` where none reaches it)."""
-    occupancy = inflated(occupied, spec, radius)
-    if blocked is not None:
-        occupancy = np.maximum(occupancy, np.asarray(blocked, dtype=np.float32))
-    goal = tuple(float(g) for g in goal)
-    distance = cost_to_go(occupancy > 0, goal, spec.origin, spec.resolution)
-    return PlanContext(goal=goal, occupancy=cost_map(occupancy), cost_to_go=torch.from_numpy(distance),
-                       origin=spec.origin, resolution=spec.resolution)
 
 
 def heading_plan(cfg, values: torch.Tensor | None, grid, level: float, goal) -> "HeadingCostMap | None":
@@ -284,90 +266,6 @@ def heading_plan(cfg, values: torch.Tensor | None, grid, level: float, goal) -> 
     return HeadingCostMap(cost, plan_grid, (float(goal[0]), float(goal[1])))
 
 
-def spread_values(check: HoldCheck, grid, values: torch.Tensor | None) -> torch.Tensor | None:
-    """The published ``values`` ``(W, H, Θ)`` [m] at their worst over the corners the base's imperfections add to
-    test (B)'s box about each node (:meth:`~safelang.safety.filter.HoldCheck.spread_offsets`): what the planner
-    keeps above the filter's level so that the filter will move the robot where it plans. Each corner is one
-    shift of the whole grid (:meth:`~solvers.grid.Grid.shifted`; off the grid in x or y is ``-inf``). ``None``
-    for the ideal robot (no spread: the values themselves) or before any value."""
-    offsets = check.spread_offsets()
-    if values is None or not offsets.abs().any():
-        return None
-    worst = torch.full_like(values, float("inf"))
-    for offset in offsets.tolist():
-        worst = torch.minimum(worst, grid.shifted(values, offset))
-    return worst
-
-
-def planner_value(backend: ValueBackend, spread: torch.Tensor | None):
-    """The value the planner's ``value`` term reads ``V(states (..., 3)) -> (...)`` [m]: the backend's (with any
-    pending constraint), no higher than :func:`spread_values` ``spread`` interpolated there (``None``: the
-    backend's alone)."""
-    if spread is None:
-        return backend.value
-
-    def value(s: torch.Tensor) -> torch.Tensor:
-        v = backend.value(s)
-        worst = backend.grid.interpolate(spread, torch.as_tensor(s).to(spread.device), outside=float("-inf"))
-        return torch.minimum(v, worst.to(v))
-
-    return value
-
-
-BLOCKED_BELOW = 0.5
-"""A cell with fewer than this fraction of safe headings is blocked for the planner (:func:`value_blocked`)."""
-
-
-def safe_headings(values: torch.Tensor, level: float) -> np.ndarray:
-    """``(W, H)`` the fraction of each cell's headings whose value is above ``level`` [m]; ``values`` is the
-    published ``(W, H, Θ)`` node grid (one node per map cell; NaN counts as unsafe)."""
-    safe = torch.nan_to_num(values, nan=-torch.inf) > level
-    return safe.float().mean(dim=-1).cpu().numpy()
-
-
-def value_blocked(values: torch.Tensor, level: float, safe_fraction: float = BLOCKED_BELOW) -> np.ndarray:
-    """``(W, H)`` bool: the cells where fewer than ``safe_fraction`` of the headings have a value above
-    ``level`` [m] (:func:`safe_headings`) — the filter lets the robot through them, if at all, only in a narrow
-    cone of headings, so a planner that aims through them loops in front of them."""
-    return safe_headings(values, level) < safe_fraction
-
-
-MAX_DETOUR = 1.0
-"""[m] The planner plans around the value-blocked cells (:func:`value_blocked`) only while that path is at most
-this much longer than the path the filter allows in some heading: further, it would turn away from a passage
-the filter lets it through aligned (the ``value`` cost term aligns it) and drive back the way it came."""
-
-
-def path_length(context: PlanContext, pose, radius: float) -> float:
-    """The path length [m] to the goal from ``pose`` in the context's map (``inf``: no path)."""
-    return geodesic_path_length(context.cost_to_go.numpy(), pose[:2], context.origin, context.resolution, search=radius)
-
-
-def nearest_reachable(context: PlanContext, occupied: np.ndarray, spec: MapSpec, radius: float, pose,
-                      blocked: np.ndarray | None = None) -> tuple[float, float] | None:
-    """Where to wait when no safe path reaches the goal: the centre of the cell reachable from ``pose``
-    (through the same map as :func:`plan_context`) nearest the goal — the robot's own cell when it is boxed in."""
-    occupancy = inflated(occupied, spec, radius)
-    if blocked is not None:
-        occupancy = np.maximum(occupancy, np.asarray(blocked, dtype=np.float32))
-    from_robot = cost_to_go(occupancy > 0, tuple(float(p) for p in pose[:2]), spec.origin, spec.resolution)
-    ok = np.isfinite(from_robot)
-    if not ok.any():
-        return None
-    centres = spec.cell_centers()
-    gap = np.where(ok, np.hypot(centres[..., 0] - context.goal[0], centres[..., 1] - context.goal[1]), np.inf)
-    i, j = np.unravel_index(int(np.argmin(gap)), gap.shape)
-    return float(centres[i, j, 0]), float(centres[i, j, 1])
-
-
-def free_at(context: PlanContext, xy) -> bool:
-    """Whether position ``xy`` [m] lies in a free cell of the context's map (inside it, occupancy 0: not in the
-    inflated F̂ or a value-blocked cell)."""
-    ij = np.floor((np.asarray(xy[:2], dtype=float) - np.asarray(context.origin)) / context.resolution).astype(int)
-    W, H = context.occupancy.shape
-    return bool(0 <= ij[0] < W and 0 <= ij[1] < H and float(context.occupancy[ij[0], ij[1]]) == 0.0)
-
-
 def hold_action(cfg) -> tuple[float, float]:
     """``(v, ω)`` that holds the robot where it is [m/s, rad/s]: a stop where it can stop (``v_min ≤ 0``), else the
     tightest circle (``v_min``, ``w_max``: radius ``v_min / w_max``). A sampling planner does not hover a
@@ -375,32 +273,6 @@ def hold_action(cfg) -> tuple[float, float]:
     white noise over a 3 s horizon seldom turns it round towards a place behind it."""
     r = cfg["robot"]
     return (0.0, 0.0) if r["v_min"] <= 0 else (float(r["v_min"]), float(r["w_max"]))
-
-
-LOITER_ROOM_M = 0.5
-"""[m] Where the robot waits after a stall, the value certifies every heading this far around (:func:`loiter_place`)."""
-
-
-def loiter_place(context: PlanContext, shares: np.ndarray) -> tuple[float, float] | None:
-    """Where to wait after a stall: the centre of the cell with the shortest path to the context's goal (its
-    cost-to-go) among those with every heading certified within :data:`LOITER_ROOM_M` around (``shares``,
-    :func:`safe_headings`) — room to hold (:func:`hold_action`) without the filter stepping in and its planner's
-    samples reaching the tube; ``None`` where no such cell has a path."""
-    k = int(np.ceil(LOITER_ROOM_M / context.resolution))
-    disk = (np.hypot(*np.mgrid[-k:k + 1, -k:k + 1]) <= k).astype(np.uint8)
-    room = cv2.erode((shares >= 1.0).astype(np.uint8), disk, borderValue=0).astype(bool)
-    cost = np.where(room, context.cost_to_go.numpy(), np.inf)
-    if not np.isfinite(cost).any():
-        return None
-    i, j = np.unravel_index(int(np.argmin(cost)), cost.shape)
-    return (float(context.origin[0] + (i + 0.5) * context.resolution),
-            float(context.origin[1] + (j + 0.5) * context.resolution))
-
-
-def goal_reachable(context: PlanContext, pose, radius: float) -> bool:
-    """Whether a safe path to the goal exists from ``pose`` in the context's map: a cell with a finite
-    cost-to-go within ``radius`` [m] (the robot's own cell may lie on an inflated rim)."""
-    return reachable(context.cost_to_go.numpy(), pose[:2], context.origin, context.resolution, search=radius)
 
 
 def margin_error(cfg) -> float:
@@ -456,17 +328,27 @@ def make_filter(cfg, backend: ValueBackend) -> SafetyFilter:
 @dataclass
 class Parts:
     """Everything one episode runs, assembled from a config by :func:`assemble`: the environment and the
-    method, the constraint predictor, the nominal planner, the value backend (``None`` when nothing needs a
-    value) and the filter (``None`` for unfiltered methods), and the two asynchronous workers."""
+    method, the constraint predictor, the nominal planner (the MPPI or, filter-only, the
+    :class:`~safelang.nominal.ExternalPlanner`), the value backend (``None`` when nothing needs a value) and the
+    filter (``None`` for unfiltered methods), the two asynchronous workers, and what the loop reads of the config
+    besides: the robot's disc ``radius`` and the planner's obstacle inflation ``plan_radius`` [m], the ``hold``
+    action ``(v, ω)`` (:func:`hold_action`), whether the episode ``perceives`` (:func:`perceives`), the torch
+    ``device``, and ``heading_plan(values, grid, level, goal)`` (:func:`heading_plan` of the config)."""
 
     env: Env
     method: Method
     predictor: ConstraintPredictor
-    planner: MPPI
+    planner: "MPPI | ExternalPlanner"
     backend: ValueBackend | None
     filter: SafetyFilter | None
     detector_worker: "Worker"
     brt_worker: "Worker"
+    radius: float
+    plan_radius: float
+    hold: tuple[float, float]
+    perceives: bool
+    device: torch.device
+    heading_plan: Callable
 
     @property
     def realtime(self) -> bool:
@@ -488,4 +370,6 @@ def assemble(cfg, env: Env | None = None) -> Parts:
     return Parts(env=env, method=m, predictor=make_predictor(cfg, env, m), planner=make_planner(cfg, env), backend=backend,
                  filter=make_filter(cfg, backend) if m.filtered else None,
                  detector_worker=Worker("detector", clock, lat["detector"], lat.get("timeout")),
-                 brt_worker=Worker("brt", clock, lat["brt"], lat.get("timeout")))
+                 brt_worker=Worker("brt", clock, lat["brt"], lat.get("timeout")),
+                 radius=robot_radius(cfg), plan_radius=planner_radius(cfg), hold=hold_action(cfg),
+                 perceives=perceives(cfg), device=device(cfg), heading_plan=functools.partial(heading_plan, cfg))

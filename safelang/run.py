@@ -28,6 +28,7 @@ def run(cfg: dict, out_dir: str | Path, env=None) -> dict:
     ``env`` (an :class:`~safelang.env.Env`) replaces the configured environment."""
     import torch
 
+    from safelang.experiments import assemble
     from safelang.runtime.loop import Episode
 
     from models.hub import ModelUnavailableError
@@ -42,7 +43,7 @@ def run(cfg: dict, out_dir: str | Path, env=None) -> dict:
     (out / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(cfg)))
     torch.manual_seed(int(cfg["seed"]))
     try:
-        episode = Episode(cfg, out, env=env)
+        episode = Episode(cfg, out, assemble(cfg, env))
     except BaseException as e:              # nothing ran; say so in results.json, then report
         write_json(out / "results.json", {
             "method": cfg["method"]["name"], "scene": cfg["scene"] if env is None else env.name,

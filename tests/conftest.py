@@ -73,7 +73,7 @@ def pytest_report_header(config):
 
 # the longest files (each a minute or more of episodes, ROS processes or study workers), collected first so that
 # pytest-xdist's file-by-file scheduling starts them first instead of leaving one running alone at the end
-LONGEST_FIRST = ("test_closed_loop.py", "test_ros.py", "test_study.py", "test_faults.py", "test_update_speed.py")
+LONGEST_FIRST = ("test_closed_loop.py", "test_ros.py", "test_ros2.py", "test_study.py", "test_faults.py", "test_update_speed.py")
 
 
 def pytest_collection_modifyitems(config, items):

@@ -61,6 +61,8 @@ def test_every_shipped_config_and_group_option_validates():
             validate(compose(f"config={path.stem}"))
     for group in ("brt", "detector", "method", "planner"):
         for path in sorted((root / group).glob("*.yaml")):
+            if (group, path.stem) == ("planner", "external"):      # a ROS node's: test_external.py validates it
+                continue
             validate(compose(f"{group}={path.stem}"))
 
 

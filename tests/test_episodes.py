@@ -4,6 +4,7 @@ import io
 
 import pytest
 
+from safelang import experiments as ex
 from safelang.config import compose as compose_config
 from safelang.run import run
 from safelang.runtime.loop import Episode
@@ -67,7 +68,7 @@ def test_a_collision_ends_the_episode_when_asked(tmp_path):
 
 def test_commands_typed_on_stdin_are_given_in_realtime(tmp_path):
     cfg = compose("config=sim_hallway", "method=plan_lang", "latency.clock=realtime", "commands=[]", "sim.max_time=2")
-    episode = Episode(cfg, tmp_path)
+    episode = Episode(cfg, tmp_path, ex.assemble(cfg))
     episode.command_stream = io.StringIO("Avoid the rug\n\n")
     results = episode.run()
     assert [c["text"] for c in results["commands"]] == ["Avoid the rug"]
@@ -81,9 +82,8 @@ def test_the_planner_plans_around_the_cells_the_published_value_rules_out(tmp_pa
     import numpy as np
     import torch
 
-    from safelang import experiments as ex
-
-    episode = Episode(compose("config=sim_hallway", "commands=[]"), tmp_path)
+    cfg = compose("config=sim_hallway", "commands=[]")
+    episode = Episode(cfg, tmp_path, ex.assemble(cfg))
     try:
         episode.env.reset(0)
         episode.initial_value()
@@ -101,8 +101,8 @@ def test_the_planner_plans_around_the_cells_the_published_value_rules_out(tmp_pa
         episode._safe_headings = np.full(blocked.shape, 0.25)   # nothing left: plan in the reach context
         fallback = episode._plan_context(episode._physical)
         assert (fallback.occupancy == episode.reach_context.occupancy).all() and fallback.value is not None
-        off = Episode(compose("config=sim_hallway", "commands=[]", "planner.avoid_value_unsafe=false"),
-                                 tmp_path / "off")
+        off_cfg = compose("config=sim_hallway", "commands=[]", "planner.avoid_value_unsafe=false")
+        off = Episode(off_cfg, tmp_path / "off", ex.assemble(off_cfg))
         off.env.reset(0)
         off.initial_value()
         assert off.plan_context is off.reach_context and off.plan_context.value is None
@@ -118,11 +118,9 @@ def test_a_real_bases_planner_reads_the_value_where_the_filter_will_move_the_rob
     hallway's gap below the rug). The ideal robot's planner reads the backend's own (the test above)."""
     import torch
 
-    from safelang import experiments as ex
-
     cfg = compose("config=sim_hallway", "base=kobuki", "commands=[]", "map.resolution=0.1", "brt.theta_cells=16",
                   "output.tensorboard=false")
-    episode = Episode(cfg, tmp_path)
+    episode = Episode(cfg, tmp_path, ex.assemble(cfg))
     try:
         episode.env.reset(0)
         episode.initial_value()

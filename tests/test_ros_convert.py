@@ -1,4 +1,4 @@
-"""ROS 1 messages ↔ arrays (safelang.ros.convert), on the real message classes: encodings, row padding, depth
+"""ROS 1 messages ↔ arrays (safelang.ros.convert), on the real message classes (ROS 2's: test_ros2_convert.py): encodings, row padding, depth
 units and no-data, malformed messages refused with their reason, an OccupancyGrid resampled conservatively
 (checked against a brute-force cover), and the written messages read back."""
 import math
@@ -14,9 +14,9 @@ pytestmark = pytest.mark.skipif(not ros_available(), reason="ROS 1 not installed
 
 @pytest.fixture(scope="module")
 def ros():
-    import rospy
+    from safelang.ros import convert, require_ros
 
-    from safelang.ros import convert
+    rospy = require_ros()
 
     return rospy, convert
 

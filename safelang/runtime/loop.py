@@ -15,8 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from safelang import experiments as ex
-from safelang.env import Env
+from safelang import planning as plan
 from safelang.maps import area_ratio, iou, rasterize
 from safelang.metrics import GroundTruthCheck, summarize
 from safelang.nominal import filter_changes
@@ -56,24 +55,25 @@ def deadline_report(rows: list[dict], period: float) -> dict | None:
 
 
 class Episode:
-    """Runs one episode of ``cfg`` (a nested mapping; see ``configs/``) and writes into ``out_dir``; ``env``
-    replaces the configured environment (:func:`safelang.experiments.make_env`)."""
+    """Runs one episode of ``cfg`` (a nested mapping; see ``configs/``) with its ``parts``
+    (:class:`safelang.experiments.Parts`, which :func:`safelang.experiments.assemble` builds from ``cfg``) and
+    writes into ``out_dir``."""
 
-    def __init__(self, cfg, out_dir: str | Path, env: Env | None = None) -> None:
+    def __init__(self, cfg, out_dir: str | Path, parts) -> None:
         self._created = time.perf_counter()
         self.cfg, self.out = cfg, Path(out_dir)
         self.setup_s: float | None = None        # building the episode and its first value [s]
         self.timing = dict.fromkeys(TIMED, 0.0)  # loop wall time per phase [s]
         self.wall_s: float | None = None         # the episode loop alone [s]
-        parts = ex.assemble(cfg, env)
         self.env, self.method, self.predictor, self.planner = parts.env, parts.method, parts.predictor, parts.planner
         self.backend, self.filter = parts.backend, parts.filter
         self.detector_worker, self.brt_worker = parts.detector_worker, parts.brt_worker
         self.realtime = parts.realtime
         self.spec = self.env.spec
         self.truth = self.env.ground_truth()
-        self.radius = ex.robot_radius(cfg)
-        self.plan_radius = ex.planner_radius(cfg)   # the planner's obstacle inflation (planner=paper: 0)
+        self.radius = parts.radius
+        self.plan_radius = parts.plan_radius        # the planner's obstacle inflation (planner=paper: 0)
+        self._heading_plan = parts.heading_plan
         footprints = self.env.footprints()
         self.truth_check = None if footprints is None else GroundTruthCheck(*footprints, self.radius)
         self.failure = self.predictor.failure.copy()                       # the latest *completed* F̂
@@ -89,7 +89,7 @@ class Episode:
             self.method.planner_map == "inferred" or not self.method.language) and self.has_goal
         self._safe_headings: np.ndarray | None = None       # (W, H) share of certified headings, published value
         self._heading = None                                # the planner's (x, y, θ) cost-to-go of that value
-        self._spread = None                                 # that value at its worst over (B)'s spread (ex.spread_values)
+        self._spread = None                                 # that value at its worst over (B)'s spread (plan.spread_values)
         self._physical = self.predictor.physical_source.occupied
         self._goal = tuple(self.env.goal) if self.has_goal else None
         self._stall: dict | None = None         # the stall in force (:meth:`_watch_progress`)
@@ -99,7 +99,7 @@ class Episode:
         self.goal_reachable, self.reachability = True, []     # the latest verdict and its changes
         self.stall_s = cfg["planner"].get("stall_s") if self.has_goal else None   # [s] no progress: a stall
         self._progress: dict | None = None                     # the best path length to the target so far, when, where
-        self._hold = torch.tensor(ex.hold_action(cfg), dtype=torch.float32)    # the nominal action while waiting
+        self._hold = torch.tensor(parts.hold, dtype=torch.float32)    # the nominal action while waiting
         self._holding: tuple[float, float] | None = None       # the waiting place the robot holds at
         if self.filter is not None:
             log.info("filter: %s mode, level %.3f m (sound minimum %.3f m at dt=%g s; contact threshold %.3f m)",
@@ -117,7 +117,8 @@ class Episode:
                          "; the level grows with the speed: %.3f m at %g m/s (brake tail up to %d periods)"
                          % (self.filter.check.fastest_level, self.filter.dynamics.v_max, self.filter.check.tail_periods))
         # the predictor needs images when it detects language constraints or maps obstacles from depth
-        self.perceives = ex.perceives(cfg)
+        self.perceives = parts.perceives
+        self._device = parts.device
         self.commands = sorted(((float(c["t"]), c["text"]) for c in cfg.get("commands") or []), key=lambda c: c[0])
         self.brt_pending = False
         self.log = {"brt_update_s": [], "detector_s": [], "errors": [], "value_updates": []}
@@ -157,25 +158,25 @@ class Episode:
         r = self.plan_radius
         shares = self._safe_headings
         closed = None if shares is None else shares == 0
-        self.reach_context = ex.plan_context(self.env.goal, occupied, self.spec, r, blocked=closed)
+        self.reach_context = plan.plan_context(self.env.goal, occupied, self.spec, r, blocked=closed)
         context = self.reach_context
         pose = self.env.measured_pose
-        if shares is not None and (shares < ex.BLOCKED_BELOW).any():
-            strict = ex.plan_context(self.env.goal, occupied, self.spec, r, blocked=shares < ex.BLOCKED_BELOW)
-            detour = ex.path_length(strict, pose, r) - ex.path_length(self.reach_context, pose, r)
-            context = strict if detour <= ex.MAX_DETOUR else self.reach_context
+        if shares is not None and (shares < plan.BLOCKED_BELOW).any():
+            strict = plan.plan_context(self.env.goal, occupied, self.spec, r, blocked=shares < plan.BLOCKED_BELOW)
+            detour = plan.path_length(strict, pose, r) - plan.path_length(self.reach_context, pose, r)
+            context = strict if detour <= plan.MAX_DETOUR else self.reach_context
         self.waiting_at = None
         heading = self._certified_route()
         if not self._reaches_goal(pose):
             # no safe path to the goal: wait at the reachable place nearest to it (never wander back) — after a
             # stall, at the stall's place (_watch_progress)
             self.waiting_at = self._stall["at"] if self._stalled() else \
-                ex.nearest_reachable(self.reach_context, occupied, self.spec, r, pose, closed)
+                plan.nearest_reachable(self.reach_context, occupied, self.spec, r, pose, closed)
             heading = None                  # solved for the goal, not the waiting place
             if self.waiting_at is not None:
-                context = ex.plan_context(self.waiting_at, occupied, self.spec, r, blocked=closed)
+                context = plan.plan_context(self.waiting_at, occupied, self.spec, r, blocked=closed)
         if self._value_aware:               # the planner's ``value`` term reads the value in force
-            context = dataclasses.replace(context, value=ex.planner_value(self.backend, self._spread),
+            context = dataclasses.replace(context, value=plan.planner_value(self.backend, self._spread),
                                           value_level=self.filter.level, heading_cost=heading)
         return context
 
@@ -193,9 +194,9 @@ class Episode:
         return self._stall is not None and self._stall["key"] == self._route_key()
 
     def _reaches_goal(self, pose) -> bool:
-        """Whether a safe path to the goal leaves from ``pose`` in the planner's maps (:func:`ex.goal_reachable`)
+        """Whether a safe path to the goal leaves from ``pose`` in the planner's maps (:func:`plan.goal_reachable`)
         and the robot has not stalled on the way to it in the same failure set (:meth:`_watch_progress`)."""
-        return ex.goal_reachable(self.reach_context, pose, self.plan_radius) and not self._stalled()
+        return plan.goal_reachable(self.reach_context, pose, self.plan_radius) and not self._stalled()
 
     def _watch_progress(self, t: float) -> None:
         """The stall check, once a perception period. The robot has stalled when its path length to where it
@@ -203,7 +204,7 @@ class Episode:
         for ``planner.stall_s`` [s] (the best so far re-measured in each new F̂) and — heading for the goal —
         no certified (x, y, θ) path to the goal leaves from where it is: the tube closes the last stretch for
         every heading it can turn into. Then the goal is unreachable until F̂ shrinks or the goal moves, and the
-        robot waits at the place with room to hold nearest its target along the path (:func:`ex.loiter_place`;
+        robot waits at the place with room to hold nearest its target along the path (:func:`plan.loiter_place`;
         where it is when there is none), never driving back. For the goal, neither sign alone is a verdict:
         the lattice is conservative at its heading resolution (it closes passages the filter lets the robot
         through), and a robot that aligns before a gap makes no progress for a while. Heading for a waiting
@@ -215,17 +216,17 @@ class Episode:
             return
         r, best, here = self.plan_radius, self._progress, tuple(map(float, pose[:2]))
         if best is None or best["target"] != context.goal or \
-                ex.path_length(context, pose, r) < ex.path_length(context, best["at"], r) - PROGRESS_M:
+                plan.path_length(context, pose, r) < plan.path_length(context, best["at"], r) - PROGRESS_M:
             self._progress = {"target": context.goal, "t": t, "at": here}     # the best, in today's F̂
             return
-        if t - best["t"] < self.stall_s or not ex.free_at(context, here):   # never hold inside F̂: plan out of it
+        if t - best["t"] < self.stall_s or not plan.free_at(context, here):   # never hold inside F̂: plan out of it
             return
         if self.waiting_at is None:
             route = self._certified_route()
             if route is None or route.leaves(pose[:2], r):
                 return
         shares = self._safe_headings
-        place = None if shares is None else ex.loiter_place(context, shares)
+        place = None if shares is None else plan.loiter_place(context, shares)
         if place is None or place == self.waiting_at:         # none, or it stalled on the way there: hold here
             place = here
         self._stall = {"key": self._route_key(), "at": place, "t": t}
@@ -236,7 +237,7 @@ class Episode:
         self._check_reachable(t, "stalled", force=True)
 
     def _holds(self, tolerance: float) -> bool:
-        """Whether the robot holds (:func:`ex.hold_action`) instead of planning: from its arrival within
+        """Whether the robot holds (:func:`safelang.experiments.hold_action`) instead of planning: from its arrival within
         ``tolerance`` [m] of where it waits while it stays within :data:`HOLD_LEAVE_M` of it (a held circle or a
         disturbance moves it off the spot; the planner brings it back from further) and in a free cell of the
         planner's map (never inside F̂: a constraint said late finds the robot there, and the planner's
@@ -246,7 +247,7 @@ class Episode:
             return False
         pose = self.env.measured_pose
         gap = float(np.hypot(*(pose[:2] - np.asarray(self.waiting_at))))
-        if not np.isfinite(gap) or not ex.free_at(self.plan_context, pose):    # inside F̂ (a late constraint):
+        if not np.isfinite(gap) or not plan.free_at(self.plan_context, pose):    # inside F̂ (a late constraint):
             self._holding = None                                                # the planner takes it out
         elif self._holding != self.waiting_at:
             self._holding = self.waiting_at if gap <= tolerance else None
@@ -257,10 +258,10 @@ class Episode:
     def _value_published(self, heading_cost=None, spread=None) -> None:
         """Re-plan with the share of headings the new value certifies per cell (``V > filter.level``), the
         cost-to-go over (x, y, θ) through the states it certifies (``heading_cost``, solved with it) and the value
-        at its worst over test (B)'s spread (``spread``: :func:`ex.spread_values`, solved with it)."""
+        at its worst over test (B)'s spread (``spread``: :func:`plan.spread_values`, solved with it)."""
         if not self._value_aware or self.backend.values is None:
             return
-        self._safe_headings = ex.safe_headings(self.backend.values, self.filter.level)
+        self._safe_headings = plan.safe_headings(self.backend.values, self.filter.level)
         self._heading, self._spread = heading_cost, spread
         self.plan_context = self._plan_context(self._physical)
 
@@ -273,10 +274,10 @@ class Episode:
 
     def _plans(self, values: torch.Tensor, goal) -> tuple:
         """What a value-aware planner plans with from published ``values``: the (x, y, θ) cost-to-go to ``goal``
-        through the states they certify and their worst over test (B)'s spread (:func:`ex.spread_values`)."""
+        through the states they certify and their worst over test (B)'s spread (:func:`plan.spread_values`)."""
         grid = self.backend.grid
-        return (ex.heading_plan(self.cfg, values, grid, self.filter.level, goal),
-                ex.spread_values(self.filter.check, grid, values))
+        return (self._heading_plan(values, grid, self.filter.level, goal),
+                plan.spread_values(self.filter.check, grid, values))
 
     def _timing_split(self) -> dict[str, float] | None:
         """The loop's wall time by phase [s], ``other`` the remainder (``None`` before the loop ran)."""
@@ -542,7 +543,7 @@ class Episode:
         truth = self.semantic_truth(rows[-1]["t"] if rows else 0.0) if self.method.language else None
         lang = self.method.language
         out = {"method": self.method.name, "scene": self.env.name, "seed": int(self.cfg["seed"]),
-               "env": self.cfg["env"]["name"], "device": str(ex.device(self.cfg)),
+               "env": self.cfg["env"]["name"], "device": str(self._device),
                "actions_applied": bool(self.env.closed_loop),
                "commands": [{"t": t, "text": text if isinstance(text, str) else repr(text)} for t, text in self.commands],
                "command_messages": list(self.predictor.language.messages), "status": status,
