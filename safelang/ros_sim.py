@@ -77,7 +77,8 @@ def main(argv: list[str] | None = None) -> None:
     logging.basicConfig(level=logging.INFO, format="[%(asctime)s][%(name)s] %(message)s")
     from safelang import experiments as ex
     from safelang.config import ConfigError, compose, validate
-    from safelang.ros import RosUnavailableError, transport
+    from safelang.ros import RosUnavailableError
+    from safelang.ros.connect import connect
 
     try:
         schedule = read_schedule(args.faults)
@@ -86,7 +87,7 @@ def main(argv: list[str] | None = None) -> None:
         topics = compose(*overrides, "env=ros_sim")["env"]["topics"]
         if not args.camera_rate > 0 or not args.command_timeout > 0:
             raise ConfigError("--camera-rate and --command-timeout must be > 0")
-        ros = transport(args.ros, "safelang_sim")
+        ros = connect(args.ros, "safelang_sim")
     except (ConfigError, RosUnavailableError, ConnectionError) as e:
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2) from None

@@ -129,16 +129,3 @@ def ros2_available() -> bool:
     paths = [p for p in sys.path if p not in ROS_PATHS]         # ROS 1's packages of the same names do not count
     return all(importlib.machinery.PathFinder.find_spec(name, paths) is not None
                for name in ("std_msgs", "geometry_msgs", "sensor_msgs", "nav_msgs"))
-
-
-def transport(version: int, node: str, **options):
-    """A connected :class:`~safelang.ros.transport.Transport` named ``node`` over ROS ``version``."""
-    if version == 1:
-        from safelang.ros.ros1 import Ros1Transport
-
-        return Ros1Transport(node, **options)
-    if version == 2:
-        from safelang.ros.ros2 import Ros2Transport
-
-        return Ros2Transport(node, **options)
-    raise ValueError(f"ROS version {version!r}: 1 or 2")

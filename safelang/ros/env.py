@@ -39,7 +39,7 @@ import numpy as np
 from safelang.env import EnvBase, GroundTruth, Observation
 from safelang.maps import MapSpec, rasterize
 from safelang.ros import convert as cv
-from safelang.ros import transport as connect
+from safelang.ros.connect import connect
 from safelang.sequence.tum import MAX_ASSOCIATION_S
 from safelang.sim.scenes import Scene, disc_overlaps
 

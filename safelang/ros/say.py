@@ -16,10 +16,11 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--ros", type=int, choices=(1, 2), default=1, help="the ROS version (default 1)")
     ap.add_argument("--timeout", type=float, default=10.0, help="s to wait for a subscriber")
     args = ap.parse_args(argv)
-    from safelang.ros import RosUnavailableError, transport
+    from safelang.ros import RosUnavailableError
+    from safelang.ros.connect import connect
 
     try:
-        ros = transport(args.ros, "safelang_say", anonymous=True)
+        ros = connect(args.ros, "safelang_say", anonymous=True)
     except (RosUnavailableError, ConnectionError) as e:
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2) from None

@@ -193,7 +193,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--start-on", default=None, help="--script: start at the first message on this String topic")
     ap.add_argument("--wait", type=float, default=120.0, help="s to wait for the node (--script)")
     args = ap.parse_args(argv)
-    from safelang.ros import RosUnavailableError, transport
+    from safelang.ros import RosUnavailableError
+    from safelang.ros.connect import connect
 
     try:
         script = None if args.script is None else read_script(args.script)
@@ -201,7 +202,7 @@ def main(argv: list[str] | None = None) -> None:
             raise ValueError("--rate must be > 0, --v-max and --w-max ≥ 0")
         if script is None and not sys.stdin.isatty():
             raise ValueError("the keyboard teleop needs a terminal (or --script FILE)")
-        ros = transport(args.ros, "safelang_teleop", anonymous=True)
+        ros = connect(args.ros, "safelang_teleop", anonymous=True)
     except (ValueError, RosUnavailableError, ConnectionError) as e:
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2) from None
