@@ -167,7 +167,9 @@ def case_filter_only_keeps_a_nominal_at_the_tape_out_of_it_and_passes_one_that_p
     assert r["abides"] and not r["collided"] and r["max_depth_m"] == 0.0         # judged on the exact footprints
     assert r["constraints"][0]["min_clearance_m"] > 0 and r["goal_reachable"] is None
     n = r["external_nominal"]
-    assert n["topic"] == "/cmd_vel_nav" and n["clipped_steps"] == 0 and n["stale_steps"] < 40   # stops until the teleop starts
+    # until the teleop's first nominal arrives the nominal is stale: the stop
+    assert n["topic"] == "/cmd_vel_nav" and n["clipped_steps"] == 0 and n["steps"] == r["steps"]
+    assert n["stale_steps"] < n["steps"] / 2 and n["oldest_used_s"] <= n["max_age_s"]
     rows = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(open(tmp_path / "node" / "trajectory.csv"))]
     nominal = np.array([[row["v_nom"], row["w_nom"]] for row in rows])
     executed = np.array([[row["v"], row["w"]] for row in rows])
@@ -181,7 +183,7 @@ def case_filter_only_keeps_a_nominal_at_the_tape_out_of_it_and_passes_one_that_p
     away = pointing_away(xy, np.array([row["theta"] for row in rows]), scene.physical + scene.semantic)
     away &= np.arange(len(rows)) > np.argmax(active)                 # after the filter turned it round
     assert away.sum() > 10, away.sum()
-    assert not active[away].any()
+    assert not active[away].any(), [rows[k] for k in np.flatnonzero(away & active)][:3]
     np.testing.assert_array_equal(executed[away], nominal[away])
     c = received(log)
     assert c[-1, 1] == 0 and c[-1, 2] == 0

@@ -128,8 +128,8 @@ def test_every_registered_choice_is_accepted_and_anything_else_named_in_the_erro
     for key, allowed in CHOICES.items():
         section, name = key.split(".")
         for value in allowed:
-            if key == "env.name" and value in ("sequence", "ros"):
-                continue                 # needs a recording (tests/test_sequence.py), a ROS master (tests/test_ros.py)
+            if key == "env.name" and value in ("sequence", "ros", "ros2") or (key, value) == ("planner.name", "external"):
+                continue                 # needs a recording (tests/test_sequence.py) or ROS (test_ros*.py, test_external.py)
             cfg = copy.deepcopy(base)
             cfg[section][name] = value
             validate(cfg)

@@ -156,7 +156,7 @@ class RosEnv(EnvBase):
         subs = [(topics["camera_info"], "CameraInfo", self._on_camera_info, "sensor"),
                 (topics["language"], "String", self._on_language, "reliable")]
         if self.external:
-            subs.append((topics["nominal_in"], s.nominal_type, self._on_nominal, "reliable"))
+            subs.append((topics["nominal_in"], s.nominal_type, self._on_nominal, "sensor"))   # any publisher's QoS
         else:
             subs.append((topics["goal"], "PoseStamped", self._on_goal, "latched"))
         if self.needs_images:
