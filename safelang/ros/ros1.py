@@ -10,21 +10,10 @@ import types
 import numpy as np
 
 from safelang.ros import require_ros
-from safelang.ros.transport import TYPES, check_qos
+from safelang.ros.transport import TYPES, Publisher, check_qos
 
 log = logging.getLogger(__name__)
 QUEUE = {"sensor": 2, "reliable": 10, "latched": 1}
-
-
-class _Publisher:
-    def __init__(self, pub) -> None:
-        self._pub = pub
-
-    def publish(self, msg) -> None:
-        self._pub.publish(msg)
-
-    def subscribers(self) -> int:
-        return self._pub.get_num_connections()
 
 
 class Ros1Transport:
@@ -61,10 +50,10 @@ class Ros1Transport:
         self._subs.append(self.rospy.Subscriber(topic, getattr(self.msg, type_name), callback, queue_size=QUEUE[qos],
                                                 buff_size=2 ** 24))
 
-    def publisher(self, topic: str, type_name: str, qos: str = "reliable") -> _Publisher:
+    def publisher(self, topic: str, type_name: str, qos: str = "reliable") -> Publisher:
         check_qos(qos)
-        return _Publisher(self.rospy.Publisher(topic, getattr(self.msg, type_name), queue_size=QUEUE[qos],
-                                               latch=qos == "latched"))
+        pub = self.rospy.Publisher(topic, getattr(self.msg, type_name), queue_size=QUEUE[qos], latch=qos == "latched")
+        return Publisher(pub.publish, pub.get_num_connections)
 
     def now(self):
         return self.rospy.Time.now()

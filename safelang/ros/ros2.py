@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from safelang.ros import require_ros2
-from safelang.ros.transport import TYPES, check_qos
+from safelang.ros.transport import TYPES, Publisher, check_qos
 
 log = logging.getLogger(__name__)
 DISCOVERY_DEFAULT = "LOCALHOST"
@@ -52,17 +52,6 @@ def _profiles():
     live = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.VOLATILE)
     return {"sensor": qos_profile_sensor_data, "reliable": reliable, "latched": latched, "latched_live": live}
-
-
-class _Publisher:
-    def __init__(self, pub) -> None:
-        self._pub = pub
-
-    def publish(self, msg) -> None:
-        self._pub.publish(msg)
-
-    def subscribers(self) -> int:
-        return self._pub.get_subscription_count()
 
 
 class Ros2Transport:
@@ -106,9 +95,10 @@ class Ros2Transport:
         if qos == "latched":                        # also a volatile publisher's messages (module docstring)
             self.node.create_subscription(kind, topic, callback, self._qos["latched_live"])
 
-    def publisher(self, topic: str, type_name: str, qos: str = "reliable") -> _Publisher:
+    def publisher(self, topic: str, type_name: str, qos: str = "reliable") -> Publisher:
         check_qos(qos)
-        return _Publisher(self.node.create_publisher(getattr(self.msg, type_name), topic, self._qos[qos]))
+        pub = self.node.create_publisher(getattr(self.msg, type_name), topic, self._qos[qos])
+        return Publisher(pub.publish, pub.get_subscription_count)
 
     def now(self):
         return self.node.get_clock().now().to_msg()

@@ -33,10 +33,15 @@ TYPES = {"Twist": "geometry_msgs", "TwistStamped": "geometry_msgs", "Vector3": "
 """The message types safelang uses, by name → their package."""
 
 
-class Publisher(Protocol):
-    def publish(self, msg) -> None: ...
+class Publisher:
+    """A publisher of either ROS version: :meth:`publish` a message, count the matched :meth:`subscribers`."""
+
+    def __init__(self, publish: Callable[[Any], None], subscribers: Callable[[], int]) -> None:
+        self.publish, self._subscribers = publish, subscribers
+
     def subscribers(self) -> int:
         """How many subscriptions are matched now."""
+        return int(self._subscribers())
 
 
 class Transport(Protocol):
