@@ -6,7 +6,7 @@ compute beside the loop.
 Runs the set-up of the end-to-end test (tests/test_ros.py) over ROS 1 (a real master) or ROS 2 (a DDS domain of
 its own, discovery on loopback): the simulator behind ROS (``python -m safelang.ros_sim --ros V config=hardware``)
 and the node (``python -m safelang.run config=hardware env=ros_sim`` or ``env=ros2_sim``), the command said on
-the language topic once the robot drives. Prints, per second from the
+the language topic ``--after`` seconds into the control loop. Prints, per second from the
 first moving command to the node's last, the messages the robot received, their share of the control rate, and
 whether a value update was computing in that second; then the watchdog's stand-ins (the loop silent for longer
 than ``env.faults.command_timeout``). Extra arguments are Hydra overrides for the node.
@@ -34,6 +34,7 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", type=Path, default=None, help="default benchmarks/results/ros_rate.json (ROS 2: ros2_rate)")
     ap.add_argument("--command", default="Avoid the area surrounded by caution tape")
+    ap.add_argument("--after", type=float, default=2.0, help="s after the control loop starts to say it")
     ap.add_argument("--ros", type=int, choices=(1, 2), default=1, help="the ROS version (default 1)")
     args, overrides = ap.parse_known_args(argv)
     if args.json is None:
@@ -42,8 +43,8 @@ def main(argv=None) -> dict:
     with RosProcesses(folder, version=args.ros) as ros:
         log = ros.robot("config=hardware")
         node = ros.node(folder / "node", *NODE, "env=ros_sim" if args.ros == 1 else "env=ros2_sim", *overrides)
+        ros.say(args.command, after=args.after)
         wait_moving(log, node)
-        ros.say(args.command)
         code = node.wait(300)
         time.sleep(0.5)
     results = json.loads((folder / "node" / "results.json").read_text())

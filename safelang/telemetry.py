@@ -4,12 +4,17 @@ from __future__ import annotations
 
 import csv
 import json
+import logging
 import math
 import os
+import queue
+import threading
 from pathlib import Path
 
 import cv2
 import numpy as np
+
+log = logging.getLogger(__name__)
 
 TRAJECTORY_COLUMNS = ["t", "x", "y", "theta", "v_nom", "w_nom", "v", "w", "V", "filter_active"]
 
@@ -30,7 +35,8 @@ def _plain(x):
 
 
 class RunWriter:
-    """Streams one run's outputs into ``folder``."""
+    """Streams one run's outputs into ``folder``. TensorBoard images are encoded on a thread of their own
+    (a PNG costs the control loop 10-20 ms a frame); :meth:`close` writes those still queued."""
 
     def __init__(self, folder: str | Path, tensorboard: bool = True) -> None:
         self.folder = Path(folder)
@@ -43,6 +49,9 @@ class RunWriter:
             from torch.utils.tensorboard import SummaryWriter
 
             self.tb = SummaryWriter(str(self.folder))
+            self._images: queue.Queue = queue.Queue()
+            self._encoder = threading.Thread(target=self._encode, daemon=True, name="tensorboard-images")
+            self._encoder.start()
 
     def step(self, step: int, row: dict) -> None:
         self._csv.writerow([row[c] if not isinstance(row[c], bool) else int(row[c]) for c in TRAJECTORY_COLUMNS])
@@ -61,8 +70,16 @@ class RunWriter:
             self.tb.add_scalar(tag, value, step)
 
     def image(self, tag: str, bgr: np.ndarray, step: int) -> None:
+        """Queue the BGR image ``(H, W, 3)`` ``bgr`` (copied) for TensorBoard at ``step``."""
         if self.tb is not None:
-            self.tb.add_image(tag, bgr[..., ::-1].copy(), step, dataformats="HWC")
+            self._images.put((tag, bgr[..., ::-1].copy(), step))
+
+    def _encode(self) -> None:
+        while (item := self._images.get()) is not None:
+            try:
+                self.tb.add_image(item[0], item[1], item[2], dataformats="HWC")
+            except Exception as e:          # an image lost is logged; the run goes on
+                log.error("TensorBoard image %s at step %d not written: %s", item[0], item[2], e)
 
     def results(self, results: dict) -> None:
         write_json(self.folder / "results.json", results)
@@ -70,6 +87,8 @@ class RunWriter:
     def close(self) -> None:
         self._csv_file.close()
         if self.tb is not None:
+            self._images.put(None)
+            self._encoder.join()
             self.tb.close()
 
 

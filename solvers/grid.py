@@ -137,12 +137,39 @@ class Grid:
             raise ValueError(f"values of shape {tuple(values.shape)} do not start with the grid shape {self.shape}")
         s = s.to(values.dtype)
         batch, extra = s.shape[:-1], values.shape[self.ndim:]
+        if self.ndim in (2, 3) and values.is_floating_point() and not torch.compiler.is_compiling():
+            return self._sampled(values, s, outside).reshape(tuple(batch) + tuple(extra))
         index, weight, inside = self.stencil(s)
         table = values.reshape(-1, *extra)
         pad = (1,) * len(extra)
         out = (table[index] * weight.reshape(*weight.shape, *pad)).sum(1)
         out = torch.where(inside.reshape(-1, *pad), out, torch.full_like(out, outside))
         return out.reshape(tuple(batch) + tuple(extra))
+
+    def _sampled(self, values: Tensor, s: Tensor, outside: float) -> Tensor:
+        """:meth:`interpolate` on a 2D or 3D grid as one ``grid_sample`` kernel over every extra channel
+        (the stencil's index and weight tensors cost 5× the look-up on the CPU): returns ``(P, *extra)``. A
+        periodic dimension gets its first node appended as the ``n + 1``-th, so the kernel wraps as the
+        stencil does."""
+        flat = s.reshape(-1, self.ndim)
+        inside = self.contains(flat)
+        pos = self.position(torch.nan_to_num(flat))
+        table = values.reshape(*self.shape, -1).movedim(-1, 0)             # (C, *shape)
+        unit = []
+        for d, n in enumerate(self.shape):
+            if d in self.periodic_dims:
+                table = torch.cat([table, table.narrow(d + 1, 0, 1)], d + 1)
+                span = n
+            else:
+                span = n - 1
+            unit.append(pos[:, d] * (2.0 / span) - 1.0)
+        # grid_sample's last coordinate indexes the table's last dimension; NaN (an infinite state) goes to a node
+        coords = torch.stack(unit[::-1], -1).nan_to_num_(0.0).clamp_(-1.0, 1.0)
+        coords = coords.reshape(1, *(1,) * (self.ndim - 1), -1, self.ndim)
+        out = torch.nn.functional.grid_sample(table[None], coords, mode="bilinear", padding_mode="border",
+                                              align_corners=True).reshape(table.shape[0], -1).T    # (P, C)
+        out = torch.where(inside[:, None], out, torch.full_like(out, outside))
+        return out.reshape(-1, *values.shape[self.ndim:])
 
     def shifted(self, values: Tensor, offset: Sequence[float], outside: float = float("-inf")) -> Tensor:
         """Grid ``values`` ``shape`` interpolated (multilinear) at every node moved by the same ``offset``

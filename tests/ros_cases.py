@@ -58,8 +58,8 @@ def case_the_node_drives_the_robot_behind_ros_to_the_goal_around_a_spoken_constr
 
     log = world.robot("config=hardware", SMALL_LAB)
     node = world.node(tmp_path / "node", *node_args(world.version), SMALL_LAB)
+    world.say(COMMAND, after=1.0)                # after start-up, on the language topic, the robot ≥ 1 m from the tape
     wait_moving(log, node)
-    world.say(COMMAND)                           # after start-up, on the language topic
     assert node.wait(150) == 0, (tmp_path / "node.log").read_text()[-3000:]
     r = json.loads((tmp_path / "node" / "results.json").read_text())
     assert r["env"] == ("ros" if world.version == 1 else "ros2") and r["actions_applied"] and r["complete"]

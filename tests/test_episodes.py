@@ -99,8 +99,8 @@ def test_the_planner_plans_around_the_cells_the_published_value_rules_out(tmp_pa
         assert episode.plan_context.value is not None and episode.plan_context.value_level == episode.filter.level
         assert torch.equal(episode.plan_context.value(state), episode.backend.value(state))
         episode._safe_headings = np.full(blocked.shape, 0.25)   # nothing left: plan in the reach context
-        fallback = episode._plan_context(episode._physical)
-        assert (fallback.occupancy == episode.reach_context.occupancy).all() and fallback.value is not None
+        fallback = episode._plan(episode._physical)
+        assert (fallback.context.occupancy == fallback.reach.occupancy).all() and fallback.context.value is not None
         off_cfg = compose("config=sim_hallway", "commands=[]", "planner.avoid_value_unsafe=false")
         off = Episode(off_cfg, tmp_path / "off", ex.assemble(off_cfg))
         off.env.reset(0)

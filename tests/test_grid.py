@@ -53,6 +53,26 @@ def test_interpolation_wraps_the_periodic_dimension():
     torch.testing.assert_close(g.interpolate(values, last)[0], expected)
 
 
+@pytest.mark.parametrize("dtype,atol", [(torch.float64, 1e-12), (torch.float32, 2e-5)])
+@pytest.mark.parametrize("shape,periodic", [((13, 9, 8), (2,)), ((13, 9, 8), ()), ((13, 9), ())])
+def test_interpolation_equals_the_stencils_weighted_sum(shape, periodic, dtype, atol):
+    """The one-kernel look-up (2D and 3D grids) gives the stencil's sum at every kind of state: inside, on
+    nodes and edges, wrapped, outside, NaN and infinite."""
+    n = len(shape)
+    g = Grid([0, -1, -math.pi][:n], [3, 1, math.pi][:n], shape, periodic_dims=periodic, dtype=dtype)
+    gen = torch.Generator().manual_seed(1)
+    values = torch.randn(*shape, 2, generator=gen, dtype=dtype)
+    s = torch.rand(4000, n, generator=gen, dtype=dtype) * 5 - 1.5
+    s[:20] = g.states.reshape(-1, n)[torch.randperm(math.prod(shape), generator=gen)[:20]]     # nodes
+    s[20:30, 0], s[30:40, 1] = g.hi[0], g.lo[1]                                               # edges
+    s[40:50, 0], s[50:60, -1], s[60:70, -1] = float("nan"), float("inf"), -float("inf")
+    index, weight, inside = g.stencil(s)
+    expected = torch.where(inside[:, None], (values.reshape(-1, 2)[index] * weight[..., None]).sum(1),
+                           torch.tensor(-5.0, dtype=dtype))
+    assert 0.1 < inside.double().mean() < 0.9
+    torch.testing.assert_close(g.interpolate(values, s, outside=-5.0), expected, atol=atol, rtol=0)
+
+
 def test_value_grid_reports_outside_and_nan_as_unsafe():
     g = Grid([-1, -1, -math.pi], [1, 1, math.pi], (11, 11, 8))
     vg = ValueGrid(g, torch.ones(g.shape))        # safe everywhere on the grid

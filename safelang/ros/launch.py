@@ -105,9 +105,12 @@ class RosProcesses:
         """``python -m safelang.run OVERRIDES`` writing into ``out``."""
         return self.start("safelang.run", f"hydra.run.dir={out}", *overrides, name="node")
 
-    def say(self, text: str, topic: str = "/language_constraint") -> None:
-        subprocess.run([sys.executable, "-m", "safelang.ros.say", text, "--topic", topic, "--ros", str(self.version)],
-                       cwd=ROOT, env=self.env, check=True, timeout=60, capture_output=True)
+    def say(self, text: str, after: float, topic: str = "/language_constraint",
+            timeout: float = 300.0) -> subprocess.Popen:
+        """``python -m safelang.ros.say TEXT`` in the background, said ``after`` [s] past the node's first
+        ``/safelang/filter_state`` (its control loop runs) — independent of how long the process takes to start."""
+        return self.start("safelang.ros.say", text, "--topic", topic, "--ros", str(self.version), "--start-on",
+                          "/safelang/filter_state", "--after", str(after), "--timeout", str(timeout), name="say")
 
     def close(self) -> None:
         for p in reversed(self.procs):

@@ -25,6 +25,8 @@ from dataclasses import dataclass
 
 import yaml
 
+from safelang.ros.transport import wait_for_node
+
 ARROWS = {"\x1b[A": "w", "\x1b[B": "x", "\x1b[D": "a", "\x1b[C": "d"}
 
 
@@ -123,19 +125,6 @@ class Teleop:
         for _ in range(3):
             self.nominal.publish(self.message(0.0, 0.0))
             time.sleep(self.period)
-
-
-def wait_for_node(ros, pub, topic: str, start_on: str | None, timeout: float) -> None:
-    """Until the node subscribes to ``topic`` and (with ``start_on``) a message arrives on ``start_on``."""
-    deadline = time.monotonic() + timeout
-    started = threading.Event()
-    if start_on is not None:
-        ros.subscribe(start_on, "String", lambda _: started.set(), "reliable")
-    while pub.subscribers() == 0 or (start_on is not None and not started.is_set()):
-        if time.monotonic() > deadline:
-            raise TimeoutError(f"nothing subscribes to {topic}" + ("" if start_on is None else f" or speaks on "
-                               f"{start_on}") + f" within {timeout:g} s (is the node running with planner=external?)")
-        time.sleep(0.02)
 
 
 def play(teleop: Teleop, script: list[dict]) -> None:

@@ -20,6 +20,8 @@ volatile (RViz's goal tool) arrives as well as a map_server's latched map.
 """
 from __future__ import annotations
 
+import threading
+import time
 from typing import Any, Callable, Protocol
 
 import numpy as np
@@ -77,3 +79,18 @@ class Transport(Protocol):
 def check_qos(qos: str) -> None:
     if qos not in QOS:
         raise ValueError(f"qos {qos!r}: one of {', '.join(QOS)}")
+
+
+def wait_for_node(ros: Transport, pub: Publisher, topic: str, start_on: str | None, timeout: float) -> None:
+    """Until something subscribes to ``pub`` (on ``topic``) and, with ``start_on``, a ``std_msgs/String``
+    arrives on that topic (``/safelang/filter_state``: the node's control loop runs); :class:`TimeoutError`
+    after ``timeout`` [s]."""
+    deadline = time.monotonic() + timeout
+    started = threading.Event()
+    if start_on is not None:
+        ros.subscribe(start_on, "String", lambda _: started.set(), "reliable")
+    while pub.subscribers() == 0 or (start_on is not None and not started.is_set()):
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"nothing subscribes to {topic}" + ("" if start_on is None else f" or speaks on "
+                               f"{start_on}") + f" within {timeout:g} s (is the node running?)")
+        time.sleep(0.02)

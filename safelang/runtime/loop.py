@@ -20,7 +20,9 @@ from safelang.maps import area_ratio, iou, rasterize
 from safelang.metrics import GroundTruthCheck, summarize
 from safelang.nominal import filter_changes
 from safelang.perception.predictor import grow
+from safelang.runtime.workers import Worker
 from safelang.telemetry import RunWriter, detections_image, map_image, plot_run
+from solvers.costs import PlanContext
 
 log = logging.getLogger(__name__)
 
@@ -32,6 +34,19 @@ HOLD_LEAVE_M = 1.0
 
 TIMED = ("render", "perception", "value_updates", "planner", "filter", "physics")
 """The phases of the loop's wall time in results.json ``timing_s`` (``other``: the rest: logging, metrics)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """What the nominal planner plans with (:meth:`Episode._plan`): its ``context``, the ``reach`` context the
+    goal's reachability is judged in, where it waits (``waiting_at`` [m], ``None``: it heads for the goal), and
+    the physical map ``(W, H)`` and the ``goal`` [m] it was made for."""
+
+    context: PlanContext
+    reach: PlanContext
+    waiting_at: tuple[float, float] | None
+    physical: np.ndarray
+    goal: tuple[float, float]
 
 
 def _progress(total: int, enabled: bool):
@@ -68,7 +83,6 @@ class Episode:
         self.env, self.method, self.predictor, self.planner = parts.env, parts.method, parts.predictor, parts.planner
         self.backend, self.filter = parts.backend, parts.filter
         self.detector_worker, self.brt_worker = parts.detector_worker, parts.brt_worker
-        self.realtime = parts.realtime
         self.spec = self.env.spec
         self.truth = self.env.ground_truth()
         self.radius = parts.radius
@@ -95,7 +109,15 @@ class Episode:
         self._stall: dict | None = None         # the stall in force (:meth:`_watch_progress`)
         self._shrunk = 0                        # how often F̂ lost cells (a lifted or narrowed constraint)
         self.waiting_at: tuple[float, float] | None = None     # where the planner waits while no path reaches the goal
-        self.plan_context = self._plan_context(self._physical) if self.has_goal else None
+        self.realtime = parts.realtime
+        # plans computed beside the loop under the realtime clock (:meth:`_replan`): the next request, the reason
+        # of the one in flight
+        self._planning = Worker("planning", "realtime") if self.realtime and self.has_goal else None
+        self._replan_next: tuple | None = None
+        self._replan_for: tuple[str, bool] = ("map", False)
+        self.plan_context = self.reach_context = None
+        if self.has_goal:
+            self._adopt(self._plan(self._physical))
         self.goal_reachable, self.reachability = True, []     # the latest verdict and its changes
         self.stall_s = cfg["planner"].get("stall_s") if self.has_goal else None   # [s] no progress: a stall
         self._progress: dict | None = None                     # the best path length to the target so far, when, where
@@ -146,57 +168,98 @@ class Episode:
         if self.command_stream is not None:
             threading.Thread(target=read, daemon=True, name="stdin-commands").start()
 
-    def _plan_context(self, physical: np.ndarray):
-        """The planner's context; keeps :attr:`reach_context`, which ``goal_reachable`` judges: F̂ and the cells
-        the published value rules out in every heading (no pose there is one the filter certifies, so no safe
-        path runs through them). With value-blocked cells (most headings) the planner gets F̂ ∪ blocked —
-        unless that leaves it no path from the robot's position, where it falls back to the reach context."""
-        if not self.has_goal:
-            return None
-        self._physical, self._goal = physical, tuple(self.env.goal)
+    def _plan(self, physical: np.ndarray) -> Plan:
+        """The planner's context for the physical map ``physical`` ``(W, H)`` and the episode's F̂, value and
+        goal now, with the reach context ``goal_reachable`` judges: F̂ and the cells the published value rules
+        out in every heading (no pose there is one the filter certifies, so no safe path runs through them).
+        With value-blocked cells (most headings) the planner gets F̂ ∪ blocked — unless that leaves it no path
+        from the robot's position, where it falls back to the reach context. Reads the episode, changes
+        nothing (:meth:`_adopt` puts it in force), so it can run beside the loop (:meth:`_replan`)."""
+        goal = tuple(self.env.goal)
         occupied = self.failure if self.method.planner_map == "inferred" else physical
         r = self.plan_radius
         shares = self._safe_headings
         closed = None if shares is None else shares == 0
-        self.reach_context = plan.plan_context(self.env.goal, occupied, self.spec, r, blocked=closed)
-        context = self.reach_context
+        reach = plan.plan_context(goal, occupied, self.spec, r, blocked=closed)
+        context = reach
         pose = self.env.measured_pose
         if shares is not None and (shares < plan.BLOCKED_BELOW).any():
-            strict = plan.plan_context(self.env.goal, occupied, self.spec, r, blocked=shares < plan.BLOCKED_BELOW)
-            detour = plan.path_length(strict, pose, r) - plan.path_length(self.reach_context, pose, r)
-            context = strict if detour <= plan.MAX_DETOUR else self.reach_context
-        self.waiting_at = None
-        heading = self._certified_route()
-        if not self._reaches_goal(pose):
+            strict = plan.plan_context(goal, occupied, self.spec, r, blocked=shares < plan.BLOCKED_BELOW)
+            detour = plan.path_length(strict, pose, r) - plan.path_length(reach, pose, r)
+            context = strict if detour <= plan.MAX_DETOUR else reach
+        waiting_at = None
+        heading = self._certified_route(goal)
+        if not self._reaches_goal(pose, reach):
             # no safe path to the goal: wait at the reachable place nearest to it (never wander back) — after a
             # stall, at the stall's place (_watch_progress)
-            self.waiting_at = self._stall["at"] if self._stalled() else \
-                plan.nearest_reachable(self.reach_context, occupied, self.spec, r, pose, closed)
+            waiting_at = self._stall["at"] if self._stalled(goal) else \
+                plan.nearest_reachable(reach, occupied, self.spec, r, pose, closed)
             heading = None                  # solved for the goal, not the waiting place
-            if self.waiting_at is not None:
-                context = plan.plan_context(self.waiting_at, occupied, self.spec, r, blocked=closed)
+            if waiting_at is not None:
+                context = plan.plan_context(waiting_at, occupied, self.spec, r, blocked=closed)
         if self._value_aware:               # the planner's ``value`` term reads the value in force
             context = dataclasses.replace(context, value=plan.planner_value(self.backend, self._spread),
                                           value_level=self.filter.level, heading_cost=heading)
-        return context
+        return Plan(context, reach, waiting_at, physical, goal)
 
-    def _certified_route(self):
-        """The (x, y, θ) cost-to-go of the value in force when it was solved for the current goal, else ``None``."""
+    def _adopt(self, p: Plan) -> None:
+        """Put the plan ``p`` (:meth:`_plan`) in force."""
+        self._physical, self._goal = p.physical, p.goal
+        self.plan_context, self.reach_context, self.waiting_at = p.context, p.reach, p.waiting_at
+
+    def _replan(self, t: float, physical: np.ndarray | None = None, reason: str = "map", force: bool = False) -> None:
+        """Plan again for ``physical`` (default: the map in force) and judge the goal's reachability
+        (:meth:`_check_reachable` with ``reason`` and ``force``). Under the realtime clock the plan is computed
+        on a thread beside the loop (the path lengths cost tens of milliseconds a control period cannot spare)
+        and put in force when done, requests meanwhile keeping only the latest; otherwise at once."""
+        if not self.has_goal:
+            return
+        physical = self._physical if physical is None else physical
+        if self._planning is None:
+            self._adopt(self._plan(physical))
+            self._check_reachable(t, reason, force)
+        elif not self._planning.submit(t, self._plan, physical):
+            stalled = self._replan_next is not None and self._replan_next[2]
+            self._replan_next = (physical, "stalled" if force or stalled else reason, force or stalled)
+        else:
+            self._replan_for = (reason, force)
+
+    def _poll_planning(self, t: float) -> None:
+        """Put a plan computed beside the loop in force (:meth:`_replan`); a failed one keeps the plan in force."""
+        done = None if self._planning is None else self._planning.poll(t)
+        if done is None:
+            return
+        if done.error is not None:
+            log.error("planning failed at t=%.1f (%s); keeping the previous plan", t, done.error)
+            self.log["errors"].append(f"plan t={t:.1f}: {type(done.error).__name__}: {done.error}")
+        else:
+            self._adopt(done.value)
+            self._check_reachable(t, *self._replan_for)
+        if self._replan_next is not None:
+            physical, reason, force = self._replan_next
+            self._replan_next = None
+            self._replan(t, physical, reason, force)
+
+    def _certified_route(self, goal: tuple | None = None):
+        """The (x, y, θ) cost-to-go of the value in force when it was solved for ``goal`` (default: the goal in
+        force), else ``None``."""
         h = self._heading
-        return h if h is not None and h.goal == self._goal else None
+        return h if h is not None and h.goal == (self._goal if goal is None else goal) else None
 
-    def _route_key(self) -> tuple:
-        """What a stall is judged against: the goal and how often F̂ has shrunk (only a smaller F̂ can open a
-        way a stall found closed; one that grows keeps it closed)."""
-        return self._shrunk, self._goal
+    def _route_key(self, goal: tuple | None = None) -> tuple:
+        """What a stall is judged against: the goal (default: the goal in force) and how often F̂ has shrunk
+        (only a smaller F̂ can open a way a stall found closed; one that grows keeps it closed)."""
+        return self._shrunk, self._goal if goal is None else goal
 
-    def _stalled(self) -> bool:
-        return self._stall is not None and self._stall["key"] == self._route_key()
+    def _stalled(self, goal: tuple | None = None) -> bool:
+        return self._stall is not None and self._stall["key"] == self._route_key(goal)
 
-    def _reaches_goal(self, pose) -> bool:
-        """Whether a safe path to the goal leaves from ``pose`` in the planner's maps (:func:`plan.goal_reachable`)
-        and the robot has not stalled on the way to it in the same failure set (:meth:`_watch_progress`)."""
-        return plan.goal_reachable(self.reach_context, pose, self.plan_radius) and not self._stalled()
+    def _reaches_goal(self, pose, reach=None) -> bool:
+        """Whether a safe path to the goal leaves from ``pose`` in the planner's maps (``reach``, default the
+        reach context in force; :func:`plan.goal_reachable`) and the robot has not stalled on the way to it in
+        the same failure set (:meth:`_watch_progress`)."""
+        reach = self.reach_context if reach is None else reach
+        return plan.goal_reachable(reach, pose, self.plan_radius) and not self._stalled(reach.goal)
 
     def _watch_progress(self, t: float) -> None:
         """The stall check, once a perception period. The robot has stalled when its path length to where it
@@ -233,8 +296,7 @@ class Episode:
         self._progress = None
         log.warning("t=%.1f s: no progress to %s for %.1f s", t, "the goal" if self.waiting_at is None else
                     "where it waits", t - best["t"])
-        self.plan_context = self._plan_context(self._physical)
-        self._check_reachable(t, "stalled", force=True)
+        self._replan(t, reason="stalled", force=True)
 
     def _holds(self, tolerance: float) -> bool:
         """Whether the robot holds (:func:`safelang.experiments.hold_action`) instead of planning: from its arrival within
@@ -255,15 +317,16 @@ class Episode:
             self._holding = None
         return self._holding is not None
 
-    def _value_published(self, heading_cost=None, spread=None) -> None:
-        """Re-plan with the share of headings the new value certifies per cell (``V > filter.level``), the
-        cost-to-go over (x, y, θ) through the states it certifies (``heading_cost``, solved with it) and the value
-        at its worst over test (B)'s spread (``spread``: :func:`plan.spread_values`, solved with it)."""
+    def _value_published(self, heading_cost=None, spread=None) -> bool:
+        """Keep what a value-aware planner plans with from the value just published: the share of headings it
+        certifies per cell (``V > filter.level``), the cost-to-go over (x, y, θ) through the states it certifies
+        (``heading_cost``, solved with it) and the value at its worst over test (B)'s spread (``spread``:
+        :func:`plan.spread_values`, solved with it). Returns whether the plan needs to be made again."""
         if not self._value_aware or self.backend.values is None:
-            return
+            return False
         self._safe_headings = plan.safe_headings(self.backend.values, self.filter.level)
         self._heading, self._spread = heading_cost, spread
-        self.plan_context = self._plan_context(self._physical)
+        return True
 
     def _solve(self, margin: torch.Tensor, goal) -> tuple:
         """The worker's job: the value of ``margin`` and, for a value-aware planner, what it plans with — its
@@ -321,8 +384,8 @@ class Episode:
         if self.backend is not None:
             report = self.backend.update(self._margin())
             self.log["brt_update_s"].append(report.seconds)
-            if self._value_aware and report.ok:
-                self._value_published(*self._plans(self.backend.values, self.env.goal))
+            if self._value_aware and report.ok and self._value_published(*self._plans(self.backend.values, self.env.goal)):
+                self._adopt(self._plan(self._physical))         # before the clock starts: at once
 
     def _request_brt(self, t: float) -> None:
         """Ask for the value of the latest F̂; meanwhile the queries respect it (``backend.expect``)."""
@@ -346,6 +409,7 @@ class Episode:
         return t - self._failure_times[self._value_version + 1]
 
     def _poll_workers(self, t: float, step: int, writer: RunWriter) -> None:
+        self._poll_planning(t)
         done = self.detector_worker.poll(t)
         if done is not None:
             if done.error is not None:
@@ -366,8 +430,7 @@ class Episode:
                     self._failure_times.append(t)
                     writer.scalar("update/changed_cells", changed, step)
                     writer.image("map/failure_set", map_image(self.spec, [(self.failure, (60, 60, 220))]), step)
-                    self.plan_context = self._plan_context(update.physical)
-                    self._check_reachable(t)
+                    self._replan(t, update.physical)
                     if self.method.filtered:
                         self._request_brt(t)
         done = self.brt_worker.poll(t)
@@ -382,8 +445,10 @@ class Episode:
                 with self._timed("value_updates"):
                     self.backend.publish(update)
                 with self._timed("planner"):
-                    self._value_published(heading_cost, spread)
-                self._check_reachable(t)
+                    if self._value_published(heading_cost, spread):
+                        self._replan(t)
+                    else:
+                        self._check_reachable(t)
                 self._value_version = self._brt_version
                 record.update(published_t=t, strategy=update.strategy)
                 self.log["brt_update_s"].append(done.seconds)
@@ -456,8 +521,8 @@ class Episode:
                         self.predictor.command(text, t)
                     if self.has_goal and tuple(env.goal) != self._goal:   # a new goal (a robot's goal topic)
                         log.info("t=%.1f s: new goal (%.2f, %.2f)", t, *env.goal)
-                        self.plan_context = self._plan_context(self._physical)
-                        self._check_reachable(t)
+                        self._goal = tuple(env.goal)        # in force now; the plan for it follows (_replan)
+                        self._replan(t)
                     while pending and pending[0][0] <= t + 1e-9:
                         self.predictor.command(pending.popleft()[1], t)
                     self._poll_workers(t, step, writer)
@@ -524,6 +589,8 @@ class Episode:
             self._plot(rows, results)
             self.detector_worker.close()
             self.brt_worker.close()
+            if self._planning is not None:
+                self._planning.close()
             env.close()
         return results
 

@@ -18,7 +18,9 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import signal
+import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -52,6 +54,7 @@ class _Job(threading.Thread):
             import torch
 
             torch.set_num_threads(1)            # this thread's OpenMP team only (module docstring)
+            _yield_to_the_loop()
             self.value = self.fn(*self.args, **self.kwargs)
         except BaseException as e:              # reported, never lost
             self.error = e
@@ -63,6 +66,20 @@ class _Job(threading.Thread):
             return Completed(name, t, float(timeout), error=TimeoutError(
                 f"{name} update did not finish within {timeout:g} s; abandoned"))
         return Completed(name, t, self.seconds, self.value, self.error)
+
+
+BESIDE_THE_LOOP_NICE = 10
+"""The niceness a realtime job's thread runs at (Linux): the control loop's thread (niceness 0) preempts it."""
+
+
+def _yield_to_the_loop() -> None:
+    """Lower the calling thread's scheduling priority to :data:`BESIDE_THE_LOOP_NICE` where the system allows
+    a priority per thread (Linux); elsewhere nothing changes."""
+    if sys.platform.startswith("linux"):
+        try:
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), BESIDE_THE_LOOP_NICE)
+        except OSError as e:                    # a sandbox that forbids it: run at the loop's priority
+            log.debug("could not lower the worker thread's priority: %s", e)
 
 
 @contextlib.contextmanager
