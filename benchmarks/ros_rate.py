@@ -8,8 +8,8 @@ its own, discovery on loopback): the simulator behind ROS (``python -m safelang.
 and the node (``python -m safelang.run config=hardware env=ros_sim`` or ``env=ros2_sim``), the command said on
 the language topic ``--after`` seconds into the control loop. Prints, per second from the
 first moving command to the node's last, the messages the robot received, their share of the control rate, and
-whether a value update was computing in that second; then the watchdog's stand-ins (the loop silent for longer
-than ``env.faults.command_timeout``). Extra arguments are Hydra overrides for the node.
+whether a value update was computing in that second; then the watchdog's stand-ins while driving (the loop
+silent for longer than ``env.faults.command_timeout``). Extra arguments are Hydra overrides for the node.
 """
 from __future__ import annotations
 
@@ -69,7 +69,7 @@ def main(argv=None) -> dict:
         print(f"{k} | {n} | {100 * n / rate:.0f} % | {'yes' if busy else ''}")
     shares = np.array([r["share"] for r in rows])
     busy = np.array([r["update_computing"] for r in rows], bool)
-    watchdog = [f for f in results["faults"] if f["fault"] and "watchdog" in f["fault"]]
+    watchdog = [f for f in results["faults"] if f["fault"] and "watchdog" in f["fault"] and f["t"] > 0]   # driving
     summary = {"seconds": len(rows), "min_share": float(shares.min()) if len(rows) else None,
                "min_share_while_updating": float(shares[busy].min()) if busy.any() else None,
                "seconds_below_90": int((shares < 0.9).sum()), "watchdog_stops": len(watchdog),
@@ -84,7 +84,7 @@ def main(argv=None) -> dict:
     during = summary["min_share_while_updating"]
     print(f"\n{len(rows)} s driving: lowest {100 * summary['min_share']:.0f} % of {rate:g} Hz "
           f"({'n/a' if during is None else f'{100 * during:.0f} %'} while an update computed), "
-          f"{summary['seconds_below_90']} s below 90 %, {len(watchdog)} watchdog stops; "
+          f"{summary['seconds_below_90']} s below 90 %, {len(watchdog)} watchdog stops while driving; "
           f"reached_goal={results['reached_goal']} abides={results['abides']}; value updates "
           f"{', '.join(f'{s:.1f}' for s in results['brt_update_s'])} s")
     out = {"ros": args.ros, "rows": rows, "summary": summary, "overrides": overrides}

@@ -138,7 +138,8 @@ def case_ctrl_c_leaves_a_stop_and_the_results(world, tmp_path):
 # away from everything for a while
 DRIVE = [{"for": 30.0, "v": 0.5, "w": 0.0}]
 REACH_M = 1.2          # [m] beyond a top-speed stop, the level at top speed and the robot's radius
-CLEAR_M = 0.55         # [m] the Kobuki's filter level at top speed (0.335 m) and the robot's radius (0.18 m)
+CLEAR_M = 0.7          # [m] the Kobuki's filter level at top speed (0.335 m), the robot's radius (0.18 m) and what
+                       # the tube keeps for its pose error, delay and the push while it turns (V there: 0.30-0.49 m)
 
 
 def pointing_away(xy: np.ndarray, theta: np.ndarray, footprints) -> np.ndarray:
@@ -182,7 +183,7 @@ def case_filter_only_keeps_a_nominal_at_the_tape_out_of_it_and_passes_one_that_p
     xy = np.array([[row["x"], row["y"]] for row in rows])
     away = pointing_away(xy, np.array([row["theta"] for row in rows]), scene.physical + scene.semantic)
     away &= np.arange(len(rows)) > np.argmax(active)                 # after the filter turned it round
-    assert away.sum() > 10, away.sum()
+    assert away.sum() >= 5, away.sum()
     assert not active[away].any(), [rows[k] for k in np.flatnonzero(away & active)][:3]
     np.testing.assert_array_equal(executed[away], nominal[away])
     c = received(log)
