@@ -1,7 +1,7 @@
 """The control rate a robot gets over ROS: ``cmd_vel`` messages received per wall second, while value updates
 compute beside the loop.
 
-    python benchmarks/ros_rate.py [--ros 1|2] [--json out.json] [--command TEXT] [override ...]
+    python benchmarks/ros_rate.py [--ros 1|2] [--json out.json] [--docs [PAGE]] [--command TEXT] [override ...]
 
 Runs the set-up of the end-to-end test (tests/test_ros.py) over ROS 1 (a real master) or ROS 2 (a DDS domain of
 its own, discovery on loopback): the simulator behind ROS (``python -m safelang.ros_sim --ros V config=hardware``)
@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 import tempfile
 import time
@@ -25,6 +26,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from safelang.publish import write_block  # noqa: E402
 from safelang.ros.launch import RosProcesses, received, wait_moving  # noqa: E402
 
 NODE = ["config=hardware", "commands=[]", "output.progress=false"]
@@ -34,6 +36,8 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", type=Path, default=None, help="default benchmarks/results/ros_rate.json (ROS 2: ros2_rate)")
     ap.add_argument("--command", default="Avoid the area surrounded by caution tape")
+    ap.add_argument("--docs", type=Path, nargs="?", const=ROOT / "docs" / "robot.md", default=None,
+                    help="also write the table into docs/robot.md (its ros_rate / ros2_rate block)")
     ap.add_argument("--after", type=float, default=2.0, help="s after the control loop starts to say it")
     ap.add_argument("--ros", type=int, choices=(1, 2), default=1, help="the ROS version (default 1)")
     args, overrides = ap.parse_known_args(argv)
@@ -75,22 +79,41 @@ def main(argv=None) -> dict:
                "seconds_below_90": int((shares < 0.9).sum()), "watchdog_stops": len(watchdog),
                "reached_goal": results["reached_goal"], "abides": results["abides"],
                "brt_update_s": results["brt_update_s"], "real_time_factor": results["real_time_factor"]}
-    print("\nwhile | seconds | lowest | median | below 90 %")
-    print("--- | --- | --- | --- | ---")
-    for name, mask in (("a value update computes", busy), ("no update computes", ~busy)):
-        if mask.any():
-            print(f"{name} | {int(mask.sum())} | {100 * shares[mask].min():.0f} % | {100 * np.median(shares[mask]):.0f} % "
-                  f"| {int((shares[mask] < 0.9).sum())}")
-    during = summary["min_share_while_updating"]
-    print(f"\n{len(rows)} s driving: lowest {100 * summary['min_share']:.0f} % of {rate:g} Hz "
-          f"({'n/a' if during is None else f'{100 * during:.0f} %'} while an update computed), "
-          f"{summary['seconds_below_90']} s below 90 %, {len(watchdog)} watchdog stops while driving; "
-          f"reached_goal={results['reached_goal']} abides={results['abides']}; value updates "
-          f"{', '.join(f'{s:.1f}' for s in results['brt_update_s'])} s")
-    out = {"ros": args.ros, "rows": rows, "summary": summary, "overrides": overrides}
+    summary["deadline"] = results["deadline"]
+    out = {"ros": args.ros, "rate_hz": rate, "rows": rows, "summary": summary, "overrides": overrides}
+    text = render(out)
+    print("\n" + text)
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(out, indent=2))
+    if args.docs is not None:
+        write_block(args.docs, "ros_rate" if args.ros == 1 else "ros2_rate", text,
+                    shlex.join(["python", "benchmarks/ros_rate.py", *(sys.argv[1:] if argv is None else argv)]))
     return out
+
+
+def render(out: dict) -> str:
+    """The documentation's form of a run (``out``: what ``--json`` writes): each second's messages, the shares
+    while an update computes and while none does, and one line of what else happened."""
+    rows, summary, rate = out["rows"], out["summary"], out.get("rate_hz", 10.0)
+    shares = np.array([r["share"] for r in rows])
+    busy = np.array([r["update_computing"] for r in rows], bool)
+    lines = [f"**ROS {out['ros']}**, second by second (messages received; * = a value update computing): "
+             + " ".join(f"{r['messages']}{'*' if r['update_computing'] else ''}" for r in rows), "",
+             "while | seconds | lowest | median | below 90 %", "--- | --- | --- | --- | ---"]
+    for name, mask in (("a value update computes", busy), ("no update computes", ~busy)):
+        if mask.any():
+            lines.append(f"{name} | {int(mask.sum())} | {100 * shares[mask].min():.0f} % | "
+                         f"{100 * np.median(shares[mask]):.0f} % | {int((shares[mask] < 0.9).sum())}")
+    during = summary["min_share_while_updating"]
+    d = summary.get("deadline")
+    lines += ["", f"{len(rows)} s driving: lowest {100 * summary['min_share']:.0f} % of {rate:g} Hz "
+              f"({'n/a' if during is None else f'{100 * during:.0f} %'} while an update computed), "
+              f"{summary['seconds_below_90']} s below 90 %, {summary['watchdog_stops']} watchdog stops while driving; "
+              f"reached_goal={summary['reached_goal']} abides={summary['abides']}; value updates "
+              f"{', '.join(f'{s:.1f}' for s in summary['brt_update_s'])} s"
+              + ("" if d is None else f"; loop step p50 {d['p50_ms']:.0f} ms / p99 {d['p99_ms']:.0f} ms, "
+                                      f"{d['missed']} of {d['steps']} periods overran") + "."]
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

@@ -295,11 +295,11 @@ def _scene(cfg) -> None:
         raise ConfigError(f"scene={scene!r}: {' '.join(str(e).split())}") from None
 
 
-def _check(cfg, key: str, rule: Rule, value) -> None:
+def _check(cfg, key: str, rule: Rule, value, here: bool = True) -> None:
     from solvers.hji.solver import SolverSettings
     from train.deepreach import TrainSettings
 
-    special = {"device": lambda: _device(cfg), "scene": lambda: None if _get(cfg, "env.name") == "sequence" else _scene(cfg),
+    special = {"device": lambda: _device(cfg, here), "scene": lambda: None if _get(cfg, "env.name") == "sequence" else _scene(cfg),
                "commands": lambda: _commands(value), "costs": lambda: _costs(value),
                "transform": lambda: _transform(key, value),
                "level": lambda: None if value == "auto" else _level(key, value),
@@ -310,8 +310,10 @@ def _check(cfg, key: str, rule: Rule, value) -> None:
         rule.check(key, value)
 
 
-def validate(cfg: Mapping[str, Any]) -> None:
-    """Raise :class:`ConfigError` (one line) on the first unknown key, missing key or bad value."""
+def validate(cfg: Mapping[str, Any], here: bool = True) -> None:
+    """Raise :class:`ConfigError` (one line) on the first unknown key, missing key or bad value. With ``here``
+    also what this machine must have for the run: the files it names, CUDA for ``device=cuda``, the ROS version
+    of ``env=ros``/``ros2`` (``False``: the schema alone, for a command written down for another machine)."""
     for key, _ in _leaves({k: v for k, v in cfg.items() if k != "hydra"}):
         if key not in SCHEMA:
             raise _unknown(key)
@@ -321,11 +323,11 @@ def validate(cfg: Mapping[str, Any]) -> None:
             if rule.required:
                 raise ConfigError(f"{key}: missing from the configuration")
             continue
-        _check(cfg, key, rule, value)
+        _check(cfg, key, rule, value, here)
     if _get(cfg, "env.name") == "sequence":
-        _sequence(cfg)
+        _sequence(cfg, here)
     if _get(cfg, "env.name") in ("ros", "ros2"):
-        _ros(cfg)
+        _ros(cfg, here)
     elif ex.external_planner(cfg):
         raise ConfigError(f"planner=external takes the nominal from a ROS topic: use it with env=ros or env=ros2 "
                           f"(env={_get(cfg, 'env.name')})")
@@ -337,16 +339,19 @@ def validate(cfg: Mapping[str, Any]) -> None:
     headings = _lookup(cfg, "planner.heading_cells")
     if headings not in (_MISSING, None, 0) and headings < 4:
         raise ConfigError(f"planner.heading_cells={headings}: 0 (no heading-aware cost-to-go) or at least 4 headings")
-    _brt(cfg)
+    if here:
+        _brt(cfg)
     _filter(cfg)
 
 
-def _device(cfg) -> None:
+def _device(cfg, here: bool = True) -> None:
     import re
 
     name = cfg.get("device", "auto")
     if not isinstance(name, str) or not re.fullmatch(r"auto|cpu|cuda(:\d+)?", name):
         raise ConfigError(f"device={name!r}: choose from {', '.join(ex.DEVICES)} or cuda:N")
+    if not here:
+        return
     try:
         ex.device(cfg)
     except ValueError as e:
@@ -366,20 +371,22 @@ def _brt(cfg) -> None:
         raise ConfigError(f"brt.checkpoint={checkpoint!r}: no such file (write one with `python -m safelang.pretrain brt=neural`)")
 
 
-def _sequence(cfg) -> None:
+def _sequence(cfg, here: bool = True) -> None:
     from pathlib import Path
 
     from safelang.sequence.bags import is_bag
 
     path = _get(cfg, "env").get("path")
-    bag = isinstance(path, str) and is_bag(path)
-    if not isinstance(path, str) or not (bag or (Path(path).expanduser() / "sequence.yaml").is_file()):
+    if not isinstance(path, str):
+        raise ConfigError(f"env.path={path!r}: the recording to replay (a folder or a bag)")
+    bag = is_bag(path) if here else path.endswith((".bag", ".mcap"))
+    if here and not (bag or (Path(path).expanduser() / "sequence.yaml").is_file()):
         raise ConfigError(f"env.path={path!r}: not a recorded sequence (a TUM folder with sequence.yaml, a ROS 1 .bag "
                           f"or a ROS 2 bag folder; write one with `python -m safelang.record config=NAME --out PATH`)")
     if _get(cfg, "sim.disturbance") != "none":
         raise ConfigError(f"sim.disturbance={_get(cfg, 'sim.disturbance')!r}: a recorded sequence replays its poses; "
                           f"use sim.disturbance=none")
-    if cfg["method"]["language"] and _get(cfg, "detector.name") == "semantic" and not (
+    if here and cfg["method"]["language"] and _get(cfg, "detector.name") == "semantic" and not (
             _get(cfg, "env").get("topics", {}).get("segmentation") if bag else
             (Path(path).expanduser() / "segmentation.txt").is_file()):
         raise ConfigError(f"detector=semantic reads the simulator's segmentation, which {path} does not have; "
@@ -397,7 +404,7 @@ def _transform(key: str, value) -> None:
         raise ConfigError(f"{key}: a 4×4 rigid transform (rows of 4 numbers, the last [0, 0, 0, 1]) or null (from tf)")
 
 
-def _ros(cfg) -> None:
+def _ros(cfg, here: bool = True) -> None:
     from safelang.ros import RosUnavailableError, require
 
     e = _get(cfg, "env")
@@ -406,7 +413,8 @@ def _ros(cfg) -> None:
         raise ConfigError(f"env.name={name}: the robot's topics, frames and fault bounds come with the group: "
                           f"use env={name}")
     try:
-        require(2 if name == "ros2" else 1)
+        if here:
+            require(2 if name == "ros2" else 1)
     except RosUnavailableError as err:
         raise ConfigError(str(err)) from None
     if (e.get("map_region") or {}).get("size") is None and not e["topics"].get("map"):

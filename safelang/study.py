@@ -23,6 +23,7 @@ import argparse
 import json
 import math
 import statistics
+import shlex
 import subprocess
 import sys
 from dataclasses import dataclass, field
@@ -275,8 +276,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
     ap.add_argument("--jobs", type=int, default=1, help="parallel runs through the joblib launcher")
     ap.add_argument("--out", type=Path, default=None, help="the study folder (default runs/study/NAME)")
     ap.add_argument("--no-run", action="store_true", help="only re-render from the study.json already in --out")
-    ap.add_argument("--readme", type=Path, nargs="?", const=Path("README.md"), default=None,
-                    help="also write the table and figures into README.md (between its study markers)")
+    ap.add_argument("--docs", type=Path, nargs="?", const=Path("docs/studies.md"), default=None,
+                    help="also write the table and figures into docs/studies.md (its study:NAME block) and the "
+                         "summary into README.md beside it (its study:NAME block)")
     args, overrides = ap.parse_known_args(argv)
     if args.seeds < 1 or args.jobs < 1:
         ap.error("--seeds and --jobs must be >= 1")
@@ -301,32 +303,38 @@ def main(argv: list[str] | None = None) -> list[dict]:
         f"![{p.stem}]({p.name})\n" for p in pictures))
     print(text)
     print(f"wrote {out / 'study.md'}, {out / 'study.json'}" + "".join(f", {p}" for p in pictures))
-    if args.readme is not None:
-        write_readme(args.readme, args.study, text, pictures, " ".join(["python -m safelang.study", *(argv or sys.argv[1:])]))
-        print(f"wrote the {args.study} table into {args.readme}")
+    if args.docs is not None:
+        given = sys.argv[1:] if argv is None else argv      # the command that measures it (--no-run re-renders)
+        write_docs(args.docs, args.study, rows, text, pictures,
+                   shlex.join(["python", "-m", "safelang.study", *(a for a in given if a != "--no-run")]))
+        print(f"wrote the {args.study} table into {args.docs} and its summary into README.md")
     return rows
 
 
-def write_readme(readme: Path, study: str, text: str, pictures: list[Path], command: str) -> None:
-    """Put ``text`` (and the figures, copied to ``docs/``) between ``<!-- study:NAME -->`` and
-    ``<!-- /study:NAME -->`` in ``readme``, with the command that made it — so the README's study tables are
-    regenerated, never hand-copied. The markers must exist (one clear error otherwise)."""
+def summary(study: str, rows: list[dict]) -> str:
+    """The README's short form of :func:`table`: our planner and mask regions (table1, timing, language)."""
+    keep = {"table1": {"region": "mask", "planner": "mppi"}, "timing": {"planner": "mppi"},
+            "language": {"region": "mask"}}.get(study, {})
+    return table(study, [r for r in rows if all(r.get(k) == v for k, v in keep.items())])
+
+
+def write_docs(page: Path, study: str, rows: list[dict], text: str, pictures: list[Path], command: str) -> None:
+    """Write the study's table and figures (copied beside ``page``) into ``page``'s block ``study:NAME`` and
+    :func:`summary` into the README's block of that name, when the README beside ``page``'s folder has one
+    (:func:`safelang.publish.write_block`: the markers must exist)."""
     import shutil
 
-    readme = Path(readme)
-    body = readme.read_text()
-    start, end = f"<!-- study:{study} -->", f"<!-- /study:{study} -->"
-    if start not in body or end not in body:
-        raise SystemExit(f"error: {readme} has no {start} ... {end} markers for the {study} table")
-    docs = readme.parent / "docs"
-    docs.mkdir(exist_ok=True)
+    from safelang.publish import blocks, write_block
+
+    page = Path(page)
     images = []
     for p in pictures:
-        shutil.copy(p, docs / f"study_{p.name}")
-        images.append(f"![{study}](docs/study_{p.name})")
-    block = "\n".join([start, f"`{command}` (written by the command):", "", text, "", *images, end])
-    head, rest = body.split(start, 1)
-    readme.write_text(head + block + rest.split(end, 1)[1])
+        shutil.copy(p, page.parent / f"study_{p.name}")
+        images.append(f"![{study}](study_{p.name})")
+    write_block(page, f"study:{study}", "\n\n".join([text, *images]), command)
+    readme = page.parent.parent / "README.md"
+    if readme.is_file() and f"study:{study}" in blocks(readme.read_text()):
+        write_block(readme, f"study:{study}", summary(study, rows), command)
 
 
 if __name__ == "__main__":

@@ -90,17 +90,23 @@ def test_a_study_runs_through_a_real_slurm_scheduler(tmp_path, monkeypatch):
     assert "Launching batch job" in (tmp_path / "slurm" / "slurmd.log").read_text()
 
 
-def test_the_readme_tables_are_written_by_the_study_command(tmp_path):
-    readme = tmp_path / "README.md"
-    readme.write_text("intro\n<!-- study:timing -->\nstale table\n<!-- /study:timing -->\noutro\n")
+def test_the_docs_tables_and_the_readme_summary_are_written_by_the_study_command(tmp_path):
+    docs = tmp_path / "docs"
+    docs.mkdir()
+    page, readme = docs / "studies.md", tmp_path / "README.md"
+    page.write_text("intro\n<!-- study:timing -->\nstale table\n<!-- /study:timing -->\noutro\n")
+    readme.write_text("top\n<!-- study:timing -->\nstale summary\n<!-- /study:timing -->\nend\n")
     picture = tmp_path / "timing.png"
     picture.write_bytes(b"png")
-    study.write_readme(readme, "timing", "a | b\n--- | ---\n1 | 2", [picture], "python -m safelang.study timing")
-    text = readme.read_text()
-    assert "stale table" not in text and "1 | 2" in text and text.startswith("intro") and text.endswith("outro\n")
-    assert "`python -m safelang.study timing`" in text and (tmp_path / "docs" / "study_timing.png").exists()
+    rows = [{"command_t": 6.0, "planner": p, "method": "safe_lang", "abides": True, "time_in_failure_s": 0.0,
+             "max_depth_m": 0.0, "reached_goal": True, "filter_active_frac": 0.5} for p in ("mppi", "paper")]
+    study.write_docs(page, "timing", rows, study.table("timing", rows), [picture], "python -m safelang.study timing")
+    text, summary = page.read_text(), readme.read_text()
+    assert "stale table" not in text and "| paper |" in text and text.startswith("intro") and text.endswith("outro\n")
+    assert "`python -m safelang.study timing` — " in text and (docs / "study_timing.png").exists()
+    assert "stale summary" not in summary and "| mppi |" in summary and "| paper |" not in summary   # ours only
     with pytest.raises(SystemExit, match="no <!-- study:table1 -->"):
-        study.write_readme(readme, "table1", "x", [], "cmd")
+        study.write_docs(page, "table1", rows, "x", [], "cmd")
 
 
 def test_the_papers_planner_is_a_config_option_beside_ours():
