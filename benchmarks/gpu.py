@@ -129,4 +129,7 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
+    from safelang.publish import measured_on
+
+    print(measured_on(), flush=True)
     main()

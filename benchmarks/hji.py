@@ -164,4 +164,7 @@ def write(path: Path, rows, args):
 
 
 if __name__ == "__main__":
+    from safelang.publish import measured_on
+
+    print(measured_on(), flush=True)
     main()

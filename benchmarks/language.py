@@ -179,4 +179,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    from safelang.publish import measured_on
+
+    print(measured_on(), flush=True)
     main()

@@ -60,4 +60,7 @@ def main(argv=None) -> list[dict]:
 
 
 if __name__ == "__main__":
+    from safelang.publish import measured_on
+
+    print(measured_on(), flush=True)
     main()

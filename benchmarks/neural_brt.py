@@ -180,4 +180,7 @@ def room_study(args) -> dict:
 
 
 if __name__ == "__main__":
+    from safelang.publish import measured_on
+
+    print(measured_on(), flush=True)
     main()

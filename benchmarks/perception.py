@@ -131,4 +131,7 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
+    from safelang.publish import measured_on
+
+    print(measured_on(), flush=True)
     main()

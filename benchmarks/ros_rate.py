@@ -117,4 +117,7 @@ def render(out: dict) -> str:
 
 
 if __name__ == "__main__":
+    from safelang.publish import measured_on
+
+    print(measured_on(), flush=True)
     main()

@@ -175,4 +175,7 @@ def summarize(rows: list[dict], seconds: float) -> None:
 
 
 if __name__ == "__main__":
+    from safelang.publish import measured_on
+
+    print(measured_on(), flush=True)
     main()

@@ -73,6 +73,25 @@ def write_block(page: str | Path, name: str, text: str, command: str) -> None:
     page.write_text(f"{head}{start}\n{header(command)}\n\n{text.strip()}\n{end}{rest.split(end, 1)[1]}")
 
 
+KEY_PACKAGES = ("torch", "numpy", "mujoco", "transformers", "opencv-python-headless", "pytorch-kinematics",
+                "hydra-core")
+"""The versions :func:`measured_on` names; :func:`constraints` has them all."""
+
+
+def measured_on() -> str:
+    """One line a benchmark prints first: the :func:`machine` and the key packages' versions."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    def pin(name: str) -> str:
+        try:
+            return f"{name}=={version(name)}"
+        except PackageNotFoundError:
+            return f"{name} (not installed)"
+
+    return (f"# measured on {machine()}; {' '.join(pin(n) for n in KEY_PACKAGES)} "
+            f"(every version: python -m safelang.publish --constraints)")
+
+
 def constraints() -> str:
     """Every installed distribution but this project, ``name==version`` a line, sorted: a pip constraints file."""
     from importlib.metadata import distributions

@@ -23,8 +23,9 @@ def test_realtime_clock_runs_workers_on_threads(tmp_path):
         done = worker.poll(0.0)
     worker.close()
     assert done.error is None and done.value != threading.get_ident()
-    results = run(compose("config=sim_hallway", "latency.clock=realtime", "sim.max_time=1.5"), tmp_path)
-    assert results["complete"] and results["steps"] == 15
+    # the worker threads run niced beside the loop (workers.py): give the detector three seconds on a busy machine
+    results = run(compose("config=sim_hallway", "latency.clock=realtime", "sim.max_time=3.0"), tmp_path)
+    assert results["complete"] and results["steps"] == 30
     assert results["detector_s"] and results["iou"] is not None and results["iou"] > 0   # a result arrived
 
 

@@ -68,8 +68,10 @@ class _Job(threading.Thread):
         return Completed(name, t, self.seconds, self.value, self.error)
 
 
-BESIDE_THE_LOOP_NICE = 10
-"""The niceness a realtime job's thread runs at (Linux): the control loop's thread (niceness 0) preempts it."""
+BESIDE_THE_LOOP_NICE = 5
+"""The niceness a realtime job's thread runs at (Linux): the control loop's thread (niceness 0) takes the CPU
+first, with three times the job's share where both want it, and the job still gets a quarter of a busy core
+beside other processes."""
 
 
 def _yield_to_the_loop() -> None:
