@@ -6,7 +6,10 @@ region modes, parallel runs and figures).
                                      [--methods plan_slam,safe_slam,plan_lang,safe_lang] [override ...]
 
 Extra arguments are Hydra overrides applied to every run (e.g. ``brt.settings.compile=true``; ``base=kobuki``:
-the imperfect base on every scene, ``base=ideal`` none, also on ``hardware``).
+the imperfect base on every scene, ``base=ideal`` none, also on ``hardware``). ``--versus KEY=VALUE`` runs every
+cell twice, with that override and with the extra arguments, and prints what changes (``A → B``):
+
+    python benchmarks/closed_loop.py --seeds 0 --scenes sim_home_gym,sim_hallway,hardware --versus base=ideal base=kobuki
 """
 from __future__ import annotations
 
@@ -31,7 +34,42 @@ def main(argv=None):
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--scenes", default="sim_home_gym,sim_hallway")
     ap.add_argument("--methods", default="plan_slam,safe_slam,plan_lang,safe_lang")
+    ap.add_argument("--versus", default=None, help="KEY=VALUE: also run every cell with this override, side by side")
     args, overrides = ap.parse_known_args(argv)
+    if args.versus is not None:
+        before = table(args, [args.versus], "versus")
+        after = table(args, overrides, "")
+        print_versus(before, after)
+        if args.json:
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.write_text(json.dumps({"versus": args.versus, "before": before, "after": after}, indent=2))
+        return
+    rows = table(args, overrides, "")
+    print_rows(rows)
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(rows, indent=2))
+        print(f"wrote {args.json}")
+
+
+def print_versus(before: list[dict], after: list[dict]) -> None:
+    """The cells side by side: reached, time to goal, abides and filter active, ``A → B``."""
+    def active(r):
+        return "N/A" if r["filter_active"] is None else f"{100 * r['filter_active']:.1f}%"
+
+    def ttg(r):
+        return "–" if r["time_to_goal_s"] is None else f"{r['time_to_goal_s']:.1f}"
+
+    print("scene | method | reached (A → B) | time to goal s | abides F* | filter active")
+    print("--- | --- | --- | --- | --- | ---")
+    for a, b in zip(before, after):
+        n = a["seeds"]
+        print(f"{a['scene']} | {a['method']} | {a['reached_goal']}/{n} → {b['reached_goal']}/{n} | {ttg(a)} → {ttg(b)} | "
+              f"{a['abides']}/{n} → {b['abides']}/{n} | {active(a)} → {active(b)}")
+
+
+def table(args, overrides: list[str], tag: str) -> list[dict]:
+    """One row per scene and method over ``args.seeds`` with ``overrides`` (runs under ``args.out``)."""
     rows = []
     for scene in args.scenes.split(","):
         for method in args.methods.split(","):
@@ -39,7 +77,7 @@ def main(argv=None):
             for seed in (int(s) for s in args.seeds.split(",")):
                 cfg = compose(f"config={scene}", f"method={method}", f"seed={seed}", "output.progress=false",
                               *overrides)
-                runs.append(run(cfg, args.out / f"{scene}_{method}_s{seed}"))
+                runs.append(run(cfg, args.out / f"{scene}_{method}_s{seed}{'_' + tag if tag else ''}"))
             plan = [r["plan_time_s"]["mean"] for r in runs]
             active = [r["filter_active_frac"] for r in runs if r["filter_active_frac"] is not None]
             rows.append({
@@ -53,9 +91,10 @@ def main(argv=None):
                 "filter_active": statistics.mean(active) if active else None,
                 "iou": statistics.mean(r["iou"] for r in runs) if runs[0]["iou"] is not None else None,
                 "brt_update_s_median": statistics.median(s for r in runs for s in r["brt_update_s"]) if any(r["brt_update_s"] for r in runs) else None})
-            if args.json:
-                args.json.parent.mkdir(parents=True, exist_ok=True)
-                args.json.write_text(json.dumps(rows, indent=2))
+    return rows
+
+
+def print_rows(rows: list[dict]) -> None:
     print("scene | method | plan time s (±std) | cost to goal | reached | time to goal s | abides F* | collided | "
           "filter active | IoU || paper: plan time | cost to goal | abides | filter active")
     print("--- | --- | --- | --- | --- | --- | --- | --- | --- | --- || --- | --- | --- | ---")
@@ -67,8 +106,6 @@ def main(argv=None):
         paper = PAPER.get((r["scene"], r["method"]), ("",) * 4)
         print(f"{r['scene']} | {r['method']} | {r['plan_time_s']:.4f} (±{r['plan_time_std_s']:.4f}) | {r['cost_to_goal']:.2f} | "
               f"{r['reached_goal']}/{n} | {ttg} | {r['abides']}/{n} | {r['collided']}/{n} | {fa} | {iou} || " + " | ".join(paper))
-    if args.json:
-        print(f"wrote {args.json}")
 
 
 if __name__ == "__main__":
