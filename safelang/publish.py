@@ -88,7 +88,7 @@ def measured_on() -> str:
         except PackageNotFoundError:
             return f"{name} (not installed)"
 
-    return (f"# measured on {machine()}; {' '.join(pin(n) for n in KEY_PACKAGES)} "
+    return (f"measured on {machine()}; {' '.join(pin(n) for n in KEY_PACKAGES)} "
             f"(every version: python -m safelang.publish --constraints)")
 
 
@@ -123,7 +123,10 @@ def main(argv: list[str] | None = None) -> None:
     if done.returncode != 0:
         raise SystemExit(f"error: {shlex.join(command)} exited with {done.returncode}; {args.page} unchanged")
     shown = ["python" if Path(c).name.startswith("python") and k == 0 else c for k, c in enumerate(command)]
-    write_block(args.page, args.block, done.stdout, shlex.join(shown))
+    lines = done.stdout.strip().splitlines()
+    if lines and lines[0].startswith("measured on "):        # a benchmark's first line: its own paragraph
+        lines = [f"*{lines[0]}*", "", *lines[1:]]
+    write_block(args.page, args.block, "\n".join(lines), shlex.join(shown))
     print(f"wrote block {args.block} of {args.page}")
 
 
