@@ -22,8 +22,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import statistics
 import shlex
+import statistics
 import subprocess
 import sys
 from dataclasses import dataclass, field
