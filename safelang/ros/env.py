@@ -376,7 +376,8 @@ class RosEnv(EnvBase):
                 self._send(self.stop_action)
                 if self._t0 is not None and not self._silent:       # the loop stalled (not start-up)
                     self._silent = True
-                    log.warning("env=%s: no action from the loop for %.2f s; the watchdog sends the stop", self.settings.name, silent)
+                    log.warning("env=%s: no action from the loop %s; the watchdog sends the stop", self.settings.name,
+                                "since its clock started" if math.isinf(silent) else f"for {silent:.2f} s")
                     self.faults.append({"t": round(self.t, 3), "fault": f"loop silent for > {b('command_timeout'):g} s: "
                                                                          f"watchdog stop"})
             else:
