@@ -87,7 +87,7 @@ def main() -> None:
     need = 2 * (ex.robot_radius(cfg) + ex.filter_level(cfg))
     rows = [drive_and_project(cfg, region, tau) for region in ("box", "mask") for tau in args.tau]
     print(f"{args.config}: the robot needs {need:.2f} m of free width to pass at the filter's level "
-          f"(2 x (radius {ex.robot_radius(cfg):.2f} + level {cfg['filter']['level']:.2f}))\n")
+          f"(2 x (radius {ex.robot_radius(cfg):.2f} + level {ex.filter_level(cfg):.2f}))\n")
     print("region | τ_dist m | area ratio | overshoot m | north gap m | south gap m | true gap m")
     print("--- | --- | --- | --- | --- | --- | ---")
     for r in rows:

@@ -123,8 +123,9 @@ def main(argv: list[str] | None = None) -> None:
     if done.returncode != 0:
         raise SystemExit(f"error: {shlex.join(command)} exited with {done.returncode}; {args.page} unchanged")
     shown = ["python" if Path(c).name.startswith("python") and k == 0 else c for k, c in enumerate(command)]
-    lines = done.stdout.strip().splitlines()
-    if lines and lines[0].startswith("measured on "):        # a benchmark's first line: its own paragraph
+    # brackets are text here, not markdown references; a benchmark's first line is a paragraph of its own
+    lines = done.stdout.strip().replace("[", "\\[").splitlines()
+    if lines and lines[0].startswith("measured on "):
         lines = [f"*{lines[0]}*", "", *lines[1:]]
     write_block(args.page, args.block, "\n".join(lines), shlex.join(shown))
     print(f"wrote block {args.block} of {args.page}")

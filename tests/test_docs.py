@@ -105,11 +105,13 @@ def test_every_table_between_markers_names_the_command_that_wrote_it(page):
 def test_a_block_is_replaced_with_the_command_date_and_machine(tmp_path):
     page = tmp_path / "page.md"
     page.write_text("a\n<!-- t -->\nold\n<!-- /t -->\nb\n")
-    publish.main([str(page), "t", "--", sys.executable, "-c", "print('measured on here'); print('x | y'); print('--- | ---')"])
+    publish.main([str(page), "t", "--", sys.executable, "-c",
+                  "print('measured on here'); print('x | y'); print('--- | ---'); print(\"read=['a'] ['b']\")"])
     text = page.read_text()
     body = publish.blocks(text)["t"]
     assert "old" not in text and text.startswith("a\n") and text.endswith("b\n") and "x | y" in body
     assert "*measured on here*\n\nx | y" in body           # a benchmark's first line stays out of its table
+    assert "read=\\['a'] \\['b']" in body                  # brackets are text, not markdown references
     m = publish.HEADER.match(body.splitlines()[0])
     assert m and m["command"].startswith("python -c") and "Python" in m["machine"]
     with pytest.raises(SystemExit, match="no <!-- u -->"):
