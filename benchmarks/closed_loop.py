@@ -36,19 +36,19 @@ def main(argv=None):
     ap.add_argument("--methods", default="plan_slam,safe_slam,plan_lang,safe_lang")
     ap.add_argument("--versus", default=None, help="KEY=VALUE: also run every cell with this override, side by side")
     args, overrides = ap.parse_known_args(argv)
-    if args.versus is not None:
-        before = table(args, [args.versus], "versus")
-        after = table(args, overrides, "")
-        print_versus(before, after)
+
+    def save(data) -> None:                     # after every row: an interrupted run keeps what it measured
         if args.json:
             args.json.parent.mkdir(parents=True, exist_ok=True)
-            args.json.write_text(json.dumps({"versus": args.versus, "before": before, "after": after}, indent=2))
+            args.json.write_text(json.dumps(data, indent=2))
+
+    if args.versus is not None:
+        before = table(args, [args.versus], "versus", lambda rows: save({"versus": args.versus, "before": rows}))
+        after = table(args, overrides, "", lambda rows: save({"versus": args.versus, "before": before, "after": rows}))
+        print_versus(before, after)
         return
-    rows = table(args, overrides, "")
-    print_rows(rows)
+    print_rows(table(args, overrides, "", save))
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(rows, indent=2))
         print(f"wrote {args.json}")
 
 
@@ -68,8 +68,9 @@ def print_versus(before: list[dict], after: list[dict]) -> None:
               f"{a['abides']}/{n} → {b['abides']}/{n} | {active(a)} → {active(b)}")
 
 
-def table(args, overrides: list[str], tag: str) -> list[dict]:
-    """One row per scene and method over ``args.seeds`` with ``overrides`` (runs under ``args.out``)."""
+def table(args, overrides: list[str], tag: str, save) -> list[dict]:
+    """One row per scene and method over ``args.seeds`` with ``overrides`` (runs under ``args.out``), handing
+    the rows so far to ``save`` after each."""
     rows = []
     for scene in args.scenes.split(","):
         for method in args.methods.split(","):
@@ -91,6 +92,7 @@ def table(args, overrides: list[str], tag: str) -> list[dict]:
                 "filter_active": statistics.mean(active) if active else None,
                 "iou": statistics.mean(r["iou"] for r in runs) if runs[0]["iou"] is not None else None,
                 "brt_update_s_median": statistics.median(s for r in runs for s in r["brt_update_s"]) if any(r["brt_update_s"] for r in runs) else None})
+            save(rows)
     return rows
 
 
